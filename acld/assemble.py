@@ -1,0 +1,106 @@
+"""Stage: assemble. :class:`~acld.mesh.Mesh` -> :class:`StructuralMatrices` (Eq. 17).
+
+All element matrices come from one vectorised kernel call per kind (treated, bare); the
+scatter into ``scipy.sparse`` is one COO -> CSR conversion, with clamped DOFs dropped.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sps
+
+from .generated.kernels import BEAM_DOFS_IN_TREATED
+from .kernels import get_kernels
+from .mesh import Mesh
+
+
+@dataclass(frozen=True)
+class StructuralMatrices:
+    """Global matrices of Eq. (17), clamped DOFs removed.
+
+    Attributes
+    ----------
+    mesh : Mesh
+    mass : scipy.sparse.csr_matrix
+        ``M-bar`` (kg, kg m, ...).
+    stiffness : scipy.sparse.csr_matrix
+        Elastic ``K-bar_e`` (N/m, ...).
+    shear_stiffness : tuple of scipy.sparse.csr_matrix
+        ``K-bar_v`` of each patch, per unit shear modulus (m); its own GHM material
+        multiplies it.
+    piezo_force : numpy.ndarray, shape (n_dofs, n_patches)
+        ``F-bar_c`` per volt of each patch's piezo (N/V).
+    """
+
+    mesh: Mesh
+    mass: sps.csr_matrix
+    stiffness: sps.csr_matrix
+    shear_stiffness: tuple
+    piezo_force: np.ndarray
+
+    @property
+    def n_dofs(self) -> int:
+        return self.mass.shape[0]
+
+
+def _scatter(dofs: np.ndarray, blocks: np.ndarray, n: int) -> sps.csr_matrix:
+    """Sum stacked element blocks ``(n_el, k, k)`` into an ``n x n`` CSR matrix."""
+    k = dofs.shape[1]
+    rows = np.broadcast_to(dofs[:, :, None], (dofs.shape[0], k, k)).ravel()
+    cols = np.broadcast_to(dofs[:, None, :], (dofs.shape[0], k, k)).ravel()
+    values = blocks.ravel()
+    keep = (rows >= 0) & (cols >= 0)
+    return sps.coo_matrix((values[keep], (rows[keep], cols[keep])), shape=(n, n)).tocsr()
+
+
+def assemble(mesh: Mesh, backend: str | None = None) -> StructuralMatrices:
+    """Assemble the global mass, elastic stiffness, shear stiffness and piezo force.
+
+    Parameters
+    ----------
+    mesh : Mesh
+    backend : {"numpy", "c"}, optional
+        Kernel backend; default C when built, else NumPy.
+
+    Returns
+    -------
+    StructuralMatrices
+    """
+    kern = get_kernels(backend)
+    n = mesh.n_dofs
+    tp, bp = mesh.treated_params, mesh.beam_params
+    dofs = np.concatenate([mesh.treated_dofs, _pad_beam(mesh.beam_dofs)])
+    # Bare elements are embedded in 8x8 blocks (zero u_p rows) so that one scatter does both.
+    k_all = np.concatenate([kern.treated_stiffness(tp), _embed(kern.beam_stiffness(bp))])
+    m_all = np.concatenate([kern.treated_mass(tp), _embed(kern.beam_mass(bp))])
+    mass, stiffness = _scatter(dofs, m_all, n), _scatter(dofs, k_all, n)
+
+    shear = kern.treated_shear_stiffness(tp)
+    force = kern.treated_piezo_force(tp)
+    owner = mesh.element_patch[mesh.treated_elements]
+    n_patches = len(mesh.config.patches)
+    shear_by_patch = tuple(_scatter(mesh.treated_dofs[owner == p], shear[owner == p], n)
+                           for p in range(n_patches))
+    piezo = np.zeros((n, n_patches))
+    rows = mesh.treated_dofs.ravel()
+    cols = np.repeat(owner, 8)
+    keep = rows >= 0
+    np.add.at(piezo, (rows[keep], cols[keep]), force.ravel()[keep])
+    return StructuralMatrices(mesh=mesh, mass=mass, stiffness=stiffness,
+                              shear_stiffness=shear_by_patch, piezo_force=piezo)
+
+
+def _pad_beam(beam_dofs: np.ndarray) -> np.ndarray:
+    """6-DOF bare element DOFs -> 8 slots with -1 on the absent ``u_p``."""
+    out = np.full((beam_dofs.shape[0], 8), -1, dtype=np.int64)
+    out[:, list(BEAM_DOFS_IN_TREATED)] = beam_dofs
+    return out
+
+
+def _embed(blocks: np.ndarray) -> np.ndarray:
+    out = np.zeros((blocks.shape[0], 8, 8))
+    idx = np.array(BEAM_DOFS_IN_TREATED)
+    out[:, idx[:, None], idx[None, :]] = blocks
+    return out

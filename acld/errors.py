@@ -1,0 +1,32 @@
+"""Exceptions of acld. The CLI turns every :class:`AcldError` into one line and exit 2."""
+
+from __future__ import annotations
+
+
+class AcldError(Exception):
+    """Base class: an error a user can act on, reported without a traceback."""
+
+
+class ConfigError(AcldError, ValueError):
+    """A configuration value breaks a rule.
+
+    Parameters
+    ----------
+    key : str
+        Dotted path of the offending key, e.g. ``patches[0].piezo.thickness``.
+    rule : str
+        The rule it breaks, e.g. ``must be positive (got -1.0)``.
+    """
+
+    def __init__(self, key: str, rule: str):
+        self.key = key
+        self.rule = rule
+        super().__init__(f"{key}: {rule}")
+
+
+class ModelError(AcldError):
+    """A model cannot be built or analysed as asked (e.g. a bad argument)."""
+
+
+class NumericalError(AcldError):
+    """A numerical procedure failed; the message carries the figures that show it."""

@@ -1,0 +1,119 @@
+"""Stage: modal analysis of a second-order model ``M X'' + D X' + K X = 0``.
+
+Natural frequency ``f = |lambda| / 2 pi`` and damping ratio ``zeta = -Re(lambda)/|lambda|``
+of each oscillatory eigenvalue (one of each conjugate pair), sorted by frequency; real
+eigenvalues (the GHM "creep" modes) are reported separately as decay rates.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+
+from .errors import ModelError
+
+#: Dense eigen-analysis beyond this many states would take minutes (about 30 s at 4096).
+MAX_DENSE_STATES = 6000
+#: An eigenvalue whose |Im| is below this fraction of |lambda| is real (a creep mode).
+REAL_TOLERANCE = 1e-9
+
+
+@dataclass(frozen=True)
+class ModalResult:
+    """Modes of a damped model.
+
+    Attributes
+    ----------
+    eigenvalues : numpy.ndarray of complex, shape (n_osc,)
+        Oscillatory eigenvalues with ``Im > 0``, sorted by ``|lambda|`` (rad/s).
+    frequencies_hz : numpy.ndarray
+        ``|lambda| / 2 pi`` (Hz).
+    damping_ratios : numpy.ndarray
+        ``-Re(lambda) / |lambda|`` (fraction, not percent).
+    creep_rates : numpy.ndarray
+        ``-lambda`` of the real eigenvalues, ascending (1/s).
+    """
+
+    eigenvalues: np.ndarray
+    frequencies_hz: np.ndarray
+    damping_ratios: np.ndarray
+    creep_rates: np.ndarray
+
+    def first(self, n_modes: int) -> "ModalResult":
+        """The ``n_modes`` lowest oscillatory modes.
+
+        Raises
+        ------
+        ModelError
+            If fewer oscillatory modes exist.
+        """
+        if isinstance(n_modes, bool) or not isinstance(n_modes, (int, np.integer)) \
+                or n_modes < 1:
+            raise ModelError(f"modes: must be a positive integer, got {n_modes!r}")
+        if n_modes > self.eigenvalues.size:
+            raise ModelError(f"modes: {n_modes} requested but the model has only "
+                             f"{self.eigenvalues.size} oscillatory modes")
+        return ModalResult(self.eigenvalues[:n_modes], self.frequencies_hz[:n_modes],
+                           self.damping_ratios[:n_modes], self.creep_rates)
+
+
+def state_matrix(mass, damping, stiffness) -> np.ndarray:
+    """``A = [[-M^-1 D, -M^-1 K], [I, 0]]`` for the state ``Y = [X'; X]`` (NOTES.md, Eq. 30)."""
+    m = _dense(mass)
+    n = m.shape[0]
+    factor = sla.cho_factor(m)
+    rhs = np.hstack([_dense(damping), _dense(stiffness)])
+    top = -sla.cho_solve(factor, rhs)
+    return np.block([[top], [np.eye(n), np.zeros((n, n))]])
+
+
+def _dense(a) -> np.ndarray:
+    return a.toarray() if hasattr(a, "toarray") else np.asarray(a, dtype=float)
+
+
+def modes_from_eigenvalues(eigenvalues: np.ndarray) -> ModalResult:
+    """Classify and sort eigenvalues of a real state matrix."""
+    lam = np.asarray(eigenvalues, dtype=complex)
+    size = np.abs(lam)
+    real = np.abs(lam.imag) <= REAL_TOLERANCE * np.maximum(size, 1e-300)
+    osc = lam[~real & (lam.imag > 0)]
+    osc = osc[np.argsort(np.abs(osc), kind="stable")]
+    creep = np.sort(-lam[real].real)
+    mag = np.abs(osc)
+    return ModalResult(eigenvalues=osc, frequencies_hz=mag / (2 * np.pi),
+                       damping_ratios=-osc.real / mag, creep_rates=creep)
+
+
+def modal_analysis(mass, damping, stiffness) -> ModalResult:
+    """Eigen-analysis of ``M X'' + D X' + K X = 0`` (dense).
+
+    Parameters
+    ----------
+    mass, damping, stiffness : array_like or scipy.sparse matrix
+        Square, ``M`` symmetric positive definite.
+
+    Returns
+    -------
+    ModalResult
+
+    Raises
+    ------
+    ModelError
+        If the model is too large for a dense eigen-analysis or ``M`` is not positive
+        definite.
+    """
+    n = mass.shape[0]
+    if 2 * n > MAX_DENSE_STATES:
+        raise ModelError(f"model: {2 * n} states exceed the dense eigen-analysis limit "
+                         f"of {MAX_DENSE_STATES}; use fewer elements")
+    try:
+        if not np.any(_dense(damping)):
+            # Undamped: the symmetric pencil gives lambda = +-i omega exactly, zeta = 0.
+            omega2 = sla.eigh(_dense(stiffness), _dense(mass), eigvals_only=True)
+            return modes_from_eigenvalues(1j * np.sqrt(np.clip(omega2, 0.0, None)))
+        a = state_matrix(mass, damping, stiffness)
+    except np.linalg.LinAlgError:
+        raise ModelError("model: the mass matrix is not positive definite") from None
+    return modes_from_eigenvalues(sla.eigvals(a, overwrite_a=True, check_finite=False))

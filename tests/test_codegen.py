@@ -1,0 +1,59 @@
+"""The symbolic derivation verifies, and generated/ is fresh and deterministic."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+sympy = pytest.importorskip("sympy")
+
+from codegen import generate, verify  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.fixture(scope="module")
+def checks():
+    return {c.name: c for c in verify.run_all()}
+
+
+@pytest.mark.parametrize("name", [
+    "symmetry", "shape functions", "stiffness null space", "textbook blocks", "total mass",
+    "piezo force", "GHM limits", "GHM elimination",
+])
+def test_symbolic_check_passes(checks, name):
+    assert checks[name].passed, checks[name].detail
+
+
+def test_verification_detects_a_wrong_matrix():
+    # A check that cannot fail proves nothing: break the mass matrix and expect a failure.
+    d = verify.el.derive_element()
+    broken = type(d)(**{**d.__dict__, "mass": d.mass * 2})
+    assert not verify.check_total_mass(broken).passed
+    skewed = d.stiffness.copy()
+    skewed[0, 1] += 1
+    assert not verify.check_symmetry(type(d)(**{**d.__dict__, "stiffness": skewed})).passed
+
+
+def test_generated_files_are_fresh():
+    assert generate.stale_files(ROOT / "generated") == []
+
+
+def test_generation_is_independent_of_hash_seed(tmp_path):
+    env = {**os.environ, "PYTHONHASHSEED": "12345"}
+    subprocess.run([sys.executable, "-m", "codegen", "generate", "--out", str(tmp_path)],
+                   cwd=ROOT, env=env, check=True, capture_output=True)
+    for name in generate.FILES:
+        assert (tmp_path / name).read_bytes() == (ROOT / "generated" / name).read_bytes(), name
+
+
+def test_headers_carry_signature_and_do_not_edit():
+    sig = generate.signature()
+    for name in generate.FILES:
+        head = (ROOT / "generated" / name).read_text().splitlines()[:4]
+        text = "\n".join(head)
+        assert "DO NOT EDIT" in text and f"sha256:{sig}" in text, name

@@ -1,0 +1,73 @@
+"""The paper's structures 1-3: Table 2 and the properties of the GHM model."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import acld
+from acld.generated.kernels import ghm_modulus
+from acld.paper import TABLE2_FULL_HZ
+
+
+@pytest.mark.parametrize("name", sorted(TABLE2_FULL_HZ))
+def test_table2_full_model_within_0p05_percent(paper_models, name):
+    # Reference: paper Table 2, "before" column of each structure (NOTES.md reading).
+    ours = acld.full_modes(paper_models[name]).first(4).frequencies_hz
+    np.testing.assert_allclose(ours, TABLE2_FULL_HZ[name], rtol=5e-4)
+
+
+def test_treatment_towards_the_tip_lowers_the_first_frequency(paper_models):
+    # Paper section 5: more added mass near the free end -> lower first frequency.
+    f1 = [acld.full_modes(paper_models[n]).first(1).frequencies_hz[0]
+          for n in ("structure1", "structure2", "structure3")]
+    assert f1[0] > f1[1] > f1[2]
+
+
+def test_all_modes_are_damped(paper_models):
+    for model in paper_models.values():
+        modes = acld.full_modes(model)
+        assert np.all(modes.damping_ratios > 0)
+        assert np.all(modes.creep_rates > 0)
+
+
+def test_dissipation_coordinates_use_only_the_positive_spectrum(paper_models):
+    model = paper_models["structure1"]
+    k_v = model.structure.shear_stiffness[0].toarray()
+    rank = np.linalg.matrix_rank(k_v, tol=1e-10 * np.abs(k_v).max())
+    assert model.dissipation_ranks == (rank,)
+    assert 0 < rank < model.n_physical
+    assert model.n_dissipation == rank  # one GHM term
+
+
+def test_eliminating_dissipation_coordinates_recovers_eq19(paper_models):
+    # Numeric counterpart of the symbolic proof, on the assembled structure 1: the Schur
+    # complement of s^2 M + s D + K equals s^2 M + K_e + G*(s) K_v at s = i 2 pi 100 Hz.
+    model = paper_models["structure1"]
+    st, n = model.structure, model.n_physical
+    patch = st.mesh.config.patches[0]
+    terms = np.array([[t.alpha, t.zeta, t.omega] for t in patch.viscoelastic.ghm])
+    s = 2j * np.pi * 100.0
+    dyn = (s**2 * model.mass + s * model.damping + model.stiffness).toarray()
+    schur = dyn[:n, :n] - dyn[:n, n:] @ np.linalg.solve(dyn[n:, n:], dyn[n:, :n])
+    expected = (s**2 * st.mass + st.stiffness).toarray() \
+        + ghm_modulus(s, patch.viscoelastic.g_inf, terms) * st.shear_stiffness[0].toarray()
+    assert np.max(np.abs(schur - expected)) < 1e-9 * np.max(np.abs(expected))
+
+
+def test_augmented_matrices_are_symmetric_and_mass_positive_definite(paper_models):
+    model = paper_models["structure2"]
+    for m in (model.mass, model.damping, model.stiffness):
+        assert abs(m - m.T).max() == 0
+    assert np.all(np.linalg.eigvalsh(model.mass.toarray()) > 0)
+
+
+def test_backends_give_the_same_model():
+    from acld import kernels
+
+    if not kernels.c_available():
+        pytest.skip("C kernels not built")
+    cfg = acld.paper_config("structure1")
+    a = acld.full_modes(acld.build_model(cfg, backend="numpy")).first(4)
+    b = acld.full_modes(acld.build_model(cfg, backend="c")).first(4)
+    np.testing.assert_allclose(a.eigenvalues, b.eigenvalues, rtol=1e-10)
