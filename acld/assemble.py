@@ -45,14 +45,26 @@ class StructuralMatrices:
         return self.mass.shape[0]
 
 
-def _scatter(dofs: np.ndarray, blocks: np.ndarray, n: int) -> sps.csr_matrix:
-    """Sum stacked element blocks ``(n_el, k, k)`` into an ``n x n`` CSR matrix."""
-    k = dofs.shape[1]
-    rows = np.broadcast_to(dofs[:, :, None], (dofs.shape[0], k, k)).ravel()
-    cols = np.broadcast_to(dofs[:, None, :], (dofs.shape[0], k, k)).ravel()
-    values = blocks.ravel()
-    keep = (rows >= 0) & (cols >= 0)
-    return sps.coo_matrix((values[keep], (rows[keep], cols[keep])), shape=(n, n)).tocsr()
+class _Scatter:
+    """Scatter of stacked ``(n_el, k, k)`` blocks into an ``n x n`` CSR matrix.
+
+    The COO indices (clamped DOFs dropped) are built once and shared by every matrix with
+    the same DOF layout; SciPy's COO -> CSR conversion sums the duplicates.
+    """
+
+    def __init__(self, dofs: np.ndarray, n: int):
+        k = dofs.shape[1]
+        rows = np.broadcast_to(dofs[:, :, None], (dofs.shape[0], k, k)).ravel()
+        cols = np.broadcast_to(dofs[:, None, :], (dofs.shape[0], k, k)).ravel()
+        self.keep = np.flatnonzero((rows >= 0) & (cols >= 0))
+        self.rows, self.cols = rows[self.keep], cols[self.keep]
+        self.n = n
+
+    def __call__(self, blocks: np.ndarray) -> sps.csr_matrix:
+        data = blocks.ravel()[self.keep]
+        matrix = sps.coo_matrix((data, (self.rows, self.cols)), shape=(self.n, self.n)).tocsr()
+        matrix.eliminate_zeros()
+        return matrix
 
 
 def assemble(mesh: Mesh, backend: str | None = None) -> StructuralMatrices:
@@ -75,13 +87,20 @@ def assemble(mesh: Mesh, backend: str | None = None) -> StructuralMatrices:
     # Bare elements are embedded in 8x8 blocks (zero u_p rows) so that one scatter does both.
     k_all = np.concatenate([kern.treated_stiffness(tp), _embed(kern.beam_stiffness(bp))])
     m_all = np.concatenate([kern.treated_mass(tp), _embed(kern.beam_mass(bp))])
-    mass, stiffness = _scatter(dofs, m_all, n), _scatter(dofs, k_all, n)
+    scatter = _Scatter(dofs, n)
+    mass, stiffness = scatter(m_all), scatter(k_all)
 
     shear = kern.treated_shear_stiffness(tp)
     force = kern.treated_piezo_force(tp)
     owner = mesh.element_patch[mesh.treated_elements]
     n_patches = len(mesh.config.patches)
-    shear_by_patch = tuple(_scatter(mesh.treated_dofs[owner == p], shear[owner == p], n)
+    shear_all = np.zeros_like(m_all)
+    shear_all[:shear.shape[0]] = shear
+    is_treated = np.arange(dofs.shape[0]) < shear.shape[0]
+    owner_all = np.full(dofs.shape[0], -1)
+    owner_all[is_treated] = owner
+    # Each patch carries its own material, so its shear stiffness stays separate.
+    shear_by_patch = tuple(scatter(np.where((owner_all == p)[:, None, None], shear_all, 0.0))
                            for p in range(n_patches))
     piezo = np.zeros((n, n_patches))
     rows = mesh.treated_dofs.ravel()

@@ -1,0 +1,1 @@
+"""Benchmarks of acld (``make bench``); figures go to stdout and a JSON file."""

@@ -1,0 +1,62 @@
+"""``python -m bench [--output FILE] [--quick]``: run the benchmarks, print and save them.
+
+BLAS is limited to one thread (the Makefile sets ``OPENBLAS_NUM_THREADS=1``): the
+problems here are small and dense, where a second thread only adds contention.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import tempfile
+from pathlib import Path
+
+from . import core
+
+TARGETS = {
+    "numpy_over_lambdify_loop_at_1e5": (">=", 10.0),
+    "c_over_numpy_at_1e5": (">=", 5.0),
+    "structure1_build_and_solve_s": ("<", 0.020),
+    "cli_modes_structure1_s": ("<", 1.5),
+}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m bench")
+    parser.add_argument("--output", type=Path, default=Path("bench-results.json"))
+    args = parser.parse_args(argv)
+    results = {"machine": {"python": platform.python_version(), "cpus": os.cpu_count(),
+                           "openblas_threads": os.environ.get("OPENBLAS_NUM_THREADS")}}
+    sections = [("kernels", core.kernel_throughput), ("assembly", core.assembly_time),
+                ("model", core.structure1_build_and_solve), ("cli", core.cli_wall_time)]
+    for name, fn in sections:
+        print(f"== {name}", flush=True)
+        figures = fn()
+        results[name] = figures
+        for key, value in figures.items():
+            print(f"  {key:<45} {value:.6g}{_verdict(key, value)}", flush=True)
+    _write_json(args.output, results)
+    print(f"wrote {args.output}")
+    return 0
+
+
+def _verdict(key: str, value: float) -> str:
+    if key not in TARGETS:
+        return ""
+    op, limit = TARGETS[key]
+    ok = value >= limit if op == ">=" else value < limit
+    return f"   target {op} {limit:g}: {'met' if ok else 'NOT MET'}"
+
+
+def _write_json(path: Path, data: dict) -> None:
+    path = path.resolve()
+    with tempfile.NamedTemporaryFile("w", dir=path.parent, delete=False, suffix=".tmp") as f:
+        json.dump(data, f, indent=2)
+        tmp = Path(f.name)
+    tmp.replace(path)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
