@@ -20,6 +20,7 @@ from .errors import AcldError, ConfigError, ModelError, NumericalError
 from .ghm import GHMModel, build_ghm
 from .mesh import Mesh, build_mesh
 from .modal import ModalResult, modal_analysis
+from .pipeline import Reduction, build_model, full_modes, reduce_model
 
 __version__ = "0.1.0"
 
@@ -29,33 +30,3 @@ __all__ = [
     "build_model", "full_modes", "load_config", "loads_config", "modal_analysis",
     "paper_config", "parse_config",
 ]
-
-
-def build_model(config: BeamConfig, backend: str | None = None) -> GHMModel:
-    """Mesh, assemble and GHM-augment a configuration.
-
-    Parameters
-    ----------
-    config : BeamConfig
-    backend : {"numpy", "c"}, optional
-        Element kernel backend; default C when built, else NumPy.
-
-    Returns
-    -------
-    GHMModel
-    """
-    return build_ghm(assemble(build_mesh(config), backend=backend), backend=backend)
-
-
-def full_modes(model: GHMModel) -> ModalResult:
-    """Modes of the full GHM model (physical and dissipation coordinates).
-
-    Parameters
-    ----------
-    model : GHMModel
-
-    Returns
-    -------
-    ModalResult
-    """
-    return modal_analysis(model.mass, model.damping, model.stiffness)

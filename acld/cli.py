@@ -29,21 +29,39 @@ def _load(args) -> tuple[str, object]:
 
 def _modes(args) -> int:
     from . import build_model, full_modes
+    from .condense import condense_dissipation_coordinates
 
     name, config = _load(args)
     model = build_model(config, backend=args.backend)
-    modes = full_modes(model).first(args.modes)
+    reference = full_modes(model)
+    extra = {}
+    if args.model == "condensed":
+        condensed = condense_dissipation_coordinates(model, n_modes=args.modes,
+                                                     reference=reference)
+        modes = condensed.modes.first(args.modes)
+        extra = {"iterations": condensed.iterations,
+                 "frequency_error": condensed.frequency_error,
+                 "damping_error": condensed.damping_error,
+                 "guyan_frequency_error": condensed.guyan.frequency_error,
+                 "guyan_damping_error": condensed.guyan.damping_error}
+        n_states = 2 * model.n_physical
+        what = (f"condensed model, {model.n_physical} physical DOFs "
+                f"({condensed.iterations} iterations of Eq. 26)")
+    else:
+        modes = reference.first(args.modes)
+        n_states = 2 * model.n_total
+        what = (f"full GHM model, {model.n_physical} physical DOFs + "
+                f"{model.n_dissipation} dissipation coordinates")
     if args.json:
         print(json.dumps({
-            "config": name, "model": "full", "n_states": 2 * model.n_total,
+            "config": name, "model": args.model, "n_states": n_states,
             "n_physical": model.n_physical, "n_dissipation": model.n_dissipation,
             "frequencies_hz": modes.frequencies_hz.tolist(),
             "damping_ratios": modes.damping_ratios.tolist(),
-            "creep_rates": modes.creep_rates.tolist(),
+            "creep_rates": modes.creep_rates.tolist(), **extra,
         }))
         return 0
-    print(f"{name}: full GHM model, {model.n_physical} physical DOFs + "
-          f"{model.n_dissipation} dissipation coordinates")
+    print(f"{name}: {what}")
     print(f"{'mode':>4}  {'frequency (Hz)':>15}  {'damping ratio (%)':>18}")
     for i, (f, z) in enumerate(zip(modes.frequencies_hz, modes.damping_ratios), 1):
         print(f"{i:>4}  {f:>15.4f}  {100 * z:>18.5f}")
@@ -51,7 +69,134 @@ def _modes(args) -> int:
         rates = ", ".join(f"{r:.4g}" for r in modes.creep_rates[:6])
         more = " ..." if modes.creep_rates.size > 6 else ""
         print(f"creep modes ({modes.creep_rates.size}): decay rates {rates}{more} 1/s")
+    if extra:
+        print(f"largest error of these modes against the full model: frequency "
+              f"{extra['frequency_error']:.2e}, damping ratio {extra['damping_error']:.2e} "
+              f"(static start: {extra['guyan_frequency_error']:.2e}, "
+              f"{extra['guyan_damping_error']:.2e})")
     return 0
+
+
+def _reduce(args) -> int:
+    from . import reduce_model
+    from .controllability import check_controllability
+    from .export import save_model
+
+    name, config = _load(args)
+    red = reduce_model(config, n_modes=args.modes, normalisation=args.normalisation,
+                       correction=args.correction, backend=args.backend)
+    model = red.reduced
+    report = check_controllability(model)
+    if args.output:
+        save_model(model, args.output)
+    if args.bode:
+        _bode_figure(red, args.bode, name)
+    summary = {
+        "config": name, "output": str(args.output) if args.output else None,
+        "n_states": model.a.shape[0], "frequencies_hz": model.frequencies_hz.tolist(),
+        "damping_ratios": model.damping_ratios.tolist(),
+        "condensation": model.metadata["condensation"],
+        "controllable": not report.uncontrollable, "observable": not report.unobservable,
+        "uncontrollable_modes": list(report.uncontrollable),
+        "unobservable_modes": list(report.unobservable),
+        "gramian_diagonal": report.gramian.tolist(),
+    }
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        c = summary["condensation"]
+        print(f"{name}: {model.n_modes}-mode model, {model.a.shape[0]} states "
+              f"({model.normalisation} normalisation, correction {args.correction})")
+        print(f"condensation: {c['iterations']} iterations, retained-mode errors "
+              f"{c['frequency_error']:.2e} (frequency), {c['damping_error']:.2e} (damping)")
+        for i, (f, z, g) in enumerate(zip(model.frequencies_hz, model.damping_ratios,
+                                          report.gramian), 1):
+            print(f"  mode {i}: {f:10.3f} Hz  damping {100 * z:8.4f}%  gramian {g:.3e}")
+        if args.output:
+            print(f"wrote {args.output}")
+    for kind, modes in (("uncontrollable", report.uncontrollable),
+                        ("unobservable", report.unobservable)):
+        if modes:
+            print(f"acld: warning: retained mode(s) {', '.join(map(str, modes))} {kind} "
+                  f"from the piezo voltage", file=sys.stderr)
+    return 0
+
+
+def _bode_figure(red, path, name) -> None:
+    import numpy as np
+
+    from .figures import plot_bode
+    from .statespace import frequency_response, full_state_space
+
+    full = full_state_space(red.full)
+    f = np.logspace(0, np.log10(3 * red.reduced.frequencies_hz[-1]), 600)
+    model = red.reduced
+    plot_bode(f, {"full GHM model": frequency_response(full.a, full.b, full.c, full.d, f)[:, 0, 0],
+                  f"reduced ({model.n_modes} modes)":
+                      frequency_response(model.a, model.b, model.c, model.d, f)[:, 0, 0]},
+              f"{name}: voltage to tip displacement", path, model.frequencies_hz)
+
+
+def _lqr(args) -> int:
+    import numpy as np
+
+    from . import reduce_model
+    from .control import closed_loop_modes, design_lqr
+    from .controllability import require_controllable
+    from .simulate import free_vibration, settling_time
+
+    name, config = _load(args)
+    model = reduce_model(config, n_modes=args.modes, backend=args.backend).reduced
+    require_controllable(model)
+    n = model.a.shape[0]
+    q = _weights(args.q, n)
+    k, _, e = design_lqr(model, q, args.r, method=args.method)
+    freq, zeta = closed_loop_modes(e)
+    open_resp = free_vibration(model, None, duration=args.duration)
+    closed = free_vibration(model, k, duration=args.duration)
+    dt = closed.dt
+    result = {
+        "config": name, "method": args.method, "q": q.tolist(), "r": args.r,
+        "gain_v_per_state": k.ravel().tolist(),
+        "closed_loop_frequencies_hz": freq.tolist(), "closed_loop_damping_ratios": zeta.tolist(),
+        "open_loop_damping_ratios": model.damping_ratios.tolist(),
+        "settling_time_s": {"open": settling_time(open_resp.time_s, open_resp.tip_displacement_m),
+                            "closed": settling_time(closed.time_s, closed.tip_displacement_m)},
+        "peak_voltage_v": float(np.abs(closed.voltage_v).max()),
+        "rms_voltage_v": float(np.sqrt(np.mean(closed.voltage_v ** 2))),
+        "control_energy_v2s": float(np.sum(closed.voltage_v ** 2) * dt),
+        "tip_load_n": 1.0, "duration_s": args.duration,
+    }
+    if args.json:
+        print(json.dumps(result))
+        return 0
+    print(f"{name}: LQR ({args.method}) on the {model.n_modes}-mode model, "
+          f"Q = diag({', '.join(f'{v:g}' for v in q)}), R = {args.r:g}")
+    for i, (f, z, z0) in enumerate(zip(freq, zeta, model.damping_ratios), 1):
+        print(f"  mode {i}: {f:10.3f} Hz  damping {100 * z0:7.4f}% -> {100 * z:7.4f}%")
+    st = result["settling_time_s"]
+    print(f"free vibration after a 1 N tip load is released: settling (2%) "
+          f"{st['open']:.3f} s open loop, {st['closed']:.3f} s closed loop")
+    print(f"voltage: peak {result['peak_voltage_v']:.1f} V, RMS {result['rms_voltage_v']:.1f} V,"
+          f" energy {result['control_energy_v2s']:.3g} V^2 s")
+    return 0
+
+
+def _weights(text: str, n: int):
+    import numpy as np
+
+    from .errors import ModelError
+
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise ModelError(f"--q: must be a number or {n} comma-separated numbers, "
+                         f"got {text!r}") from None
+    if len(values) == 1:
+        values = values * n
+    if len(values) != n:
+        raise ModelError(f"--q: needs 1 or {n} values, got {len(values)}")
+    return np.array(values)
 
 
 def _table2(args) -> int:
@@ -102,8 +247,34 @@ def build_parser() -> argparse.ArgumentParser:
     modes = sub.add_parser("modes", help="natural frequencies and damping ratios")
     model_args(modes)
     modes.add_argument("--modes", type=int, default=4, help="number of modes (default 4)")
+    modes.add_argument("--model", choices=("full", "condensed"), default="full",
+                       help="full GHM model or the dynamically condensed one")
     modes.add_argument("--json", action="store_true", help="one JSON object on stdout")
     modes.set_defaults(run=_modes)
+
+    from .pipeline import CORRECTIONS
+    from .truncate import NORMALISATIONS
+
+    reduce = sub.add_parser("reduce", help="condensed + truncated modal model (.npz)")
+    model_args(reduce)
+    reduce.add_argument("--modes", type=int, default=4, help="retained modes (default 4)")
+    reduce.add_argument("--output", help="write the model to this .npz file")
+    reduce.add_argument("--normalisation", choices=NORMALISATIONS, default="reference")
+    reduce.add_argument("--correction", choices=CORRECTIONS, default="none",
+                        help="quasi-static correction of the truncation (default none)")
+    reduce.add_argument("--bode", help="write a Bode plot (full vs reduced) to this PNG")
+    reduce.add_argument("--json", action="store_true")
+    reduce.set_defaults(run=_reduce)
+
+    lqr = sub.add_parser("lqr", help="LQR on the reduced model and its closed-loop figures")
+    model_args(lqr)
+    lqr.add_argument("--modes", type=int, default=4)
+    lqr.add_argument("--q", default="1", help="Q diagonal: one value or one per state")
+    lqr.add_argument("--r", type=float, default=0.01, help="R (voltage in units of 100 V)")
+    lqr.add_argument("--method", choices=("scipy", "casadi"), default="scipy")
+    lqr.add_argument("--duration", type=float, default=2.0, help="simulated time (s)")
+    lqr.add_argument("--json", action="store_true")
+    lqr.set_defaults(run=_lqr)
 
     table2 = sub.add_parser("table2", help="the paper's Table 2 against this model")
     table2.add_argument("--backend", choices=BACKENDS, default=None)

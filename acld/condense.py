@@ -1,0 +1,175 @@
+"""Stage: reduce (physical space). Iterative dynamic condensation, paper Eqs. (23)-(28).
+
+Input: a :class:`~acld.ghm.GHMModel`. Output: :class:`CondensedModel`, the physical
+coordinates only (masters), the GHM dissipation coordinates (slaves) condensed out by
+``X_s = R X_m`` with
+
+    R^0     = -K_ss^-1 K_sm                                   (Eq. 25, static / Guyan)
+    R^(i+1) = K_ss^-1 [(M_sm + M_ss R^i) (M_R^i)^-1 K_R^i - K_sm]   (Eq. 26)
+
+and ``M_R, D_R, K_R, F_R`` of Eq. (28). For the paper's beams ``R`` itself never settles
+(the slave dynamics near ``omega = 1e4 rad/s`` lie below the highest master modes; see
+NOTES.md), so convergence is judged on what the condensation is for: the retained modes'
+frequencies and damping ratios, against the full GHM model.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import ModelError, NumericalError
+from .ghm import GHMModel
+from .modal import ModalResult, modal_analysis
+
+
+@dataclass(frozen=True)
+class CondensationStep:
+    """Largest relative errors of the retained modes after one iteration (0 = Guyan)."""
+
+    iteration: int
+    frequency_error: float
+    damping_error: float
+    r_change: float
+
+
+@dataclass(frozen=True)
+class CondensedModel:
+    """``M_R X'' + D_R X' + K_R X = F_cR V + F_dR f`` on the physical DOFs (Eq. 27).
+
+    Attributes
+    ----------
+    ghm : GHMModel
+        The full model it came from.
+    mass, damping, stiffness : numpy.ndarray
+        ``M_R, D_R, K_R`` (dense, ``n_physical`` square).
+    piezo_force : numpy.ndarray, shape (n_physical, n_patches)
+        ``F_cR`` per volt.
+    transformation : numpy.ndarray
+        The final ``R`` (slaves from masters).
+    iterations : int
+        Iterations of Eq. (26) after the static start.
+    history : tuple of CondensationStep
+        Errors after each iteration, the Guyan start first.
+    modes : ModalResult
+        Modes of the condensed model (all of them).
+    reference : ModalResult
+        The retained modes of the full GHM model it was judged against.
+    """
+
+    ghm: GHMModel
+    mass: np.ndarray
+    damping: np.ndarray
+    stiffness: np.ndarray
+    piezo_force: np.ndarray
+    transformation: np.ndarray
+    iterations: int
+    history: tuple = field(repr=False)
+    modes: ModalResult = field(repr=False)
+    reference: ModalResult = field(repr=False)
+
+    @property
+    def frequency_error(self) -> float:
+        """Largest relative frequency error of the retained modes against the full model."""
+        return self.history[-1].frequency_error
+
+    @property
+    def damping_error(self) -> float:
+        """Largest relative damping-ratio error of the retained modes."""
+        return self.history[-1].damping_error
+
+    @property
+    def guyan(self) -> CondensationStep:
+        """Errors of the static (Guyan) condensation, Eq. (25) alone."""
+        return self.history[0]
+
+
+def _reduced(r, blocks):
+    (a_mm, a_ms, a_sm, a_ss) = blocks
+    # Eq. (28): A_R = A_mm + R^T A_sm + R^T A_ss R + A_ms R
+    return a_mm + r.T @ a_sm + r.T @ a_ss @ r + a_ms @ r
+
+
+def _errors(modes: ModalResult, reference: ModalResult) -> tuple[float, float]:
+    n = reference.eigenvalues.size
+    if modes.eigenvalues.size < n:
+        return np.inf, np.inf
+    f = np.max(np.abs(modes.frequencies_hz[:n] / reference.frequencies_hz - 1))
+    z = np.max(np.abs(modes.damping_ratios[:n] / reference.damping_ratios - 1))
+    return float(f), float(z)
+
+
+def condense_dissipation_coordinates(model: GHMModel, n_modes: int = 4, tol: float = 5e-5,
+                                     max_iterations: int = 300,
+                                     reference: ModalResult | None = None) -> CondensedModel:
+    """Condense the GHM dissipation coordinates out of ``model`` (Eqs. 24-28).
+
+    Parameters
+    ----------
+    model : GHMModel
+    n_modes : int
+        Retained modes whose accuracy decides convergence.
+    tol : float
+        Largest relative error allowed in the retained modes' frequencies and damping
+        ratios against the full model.
+    max_iterations : int
+        Iterations of Eq. (26) before giving up.
+    reference : ModalResult, optional
+        The full model's retained modes, if already computed.
+
+    Returns
+    -------
+    CondensedModel
+
+    Raises
+    ------
+    NumericalError
+        If ``tol`` is not reached in ``max_iterations``; the message gives the errors of
+        the static start and of the last iterations.
+    ModelError
+        For invalid arguments.
+    """
+    if not (isinstance(tol, float | int) and tol > 0):
+        raise ModelError(f"tol: must be positive, got {tol!r}")
+    if not isinstance(max_iterations, int) or max_iterations < 0:
+        raise ModelError(f"max_iterations: must be a non-negative integer, got {max_iterations!r}")
+    n = model.n_physical
+    if reference is None:
+        reference = modal_analysis(model.mass, model.damping, model.stiffness)
+    reference = reference.first(n_modes)
+    m, d, k = (a.toarray() for a in (model.mass, model.damping, model.stiffness))
+    split = lambda a: (a[:n, :n], a[:n, n:], a[n:, :n], a[n:, n:])  # noqa: E731
+    mb, db, kb = split(m), split(d), split(k)
+    force = model.piezo_force
+    if model.n_dissipation == 0:
+        modes = modal_analysis(m, d, k)
+        f_err, z_err = _errors(modes, reference)
+        step = CondensationStep(0, f_err, z_err if np.isfinite(z_err) else 0.0, 0.0)
+        return CondensedModel(model, m, d, k, force.copy(), np.zeros((0, n)), 0, (step,),
+                              modes, reference)
+
+    k_ss, k_sm, m_ss, m_sm = kb[3], kb[2], mb[3], mb[2]
+    r = -np.linalg.solve(k_ss, k_sm)  # Eq. (25)
+    history = []
+    for iteration in range(max_iterations + 1):
+        m_r, d_r, k_r = _reduced(r, mb), _reduced(r, db), _reduced(r, kb)
+        modes = modal_analysis(m_r, d_r, k_r)
+        f_err, z_err = _errors(modes, reference)
+        history.append(CondensationStep(iteration, f_err, z_err,
+                                        0.0 if iteration == 0 else change))
+        if max(f_err, z_err) <= tol:
+            f_r = force[:n] + r.T @ force[n:]  # Eq. (28)
+            return CondensedModel(model, m_r, d_r, k_r, f_r, r, iteration, tuple(history),
+                                  modes, reference)
+        if iteration == max_iterations:
+            break
+        r_next = np.linalg.solve(k_ss, (m_sm + m_ss @ r) @ np.linalg.solve(m_r, k_r) - k_sm)
+        change = float(np.linalg.norm(r_next - r) / np.linalg.norm(r))
+        r = r_next
+    g, last = history[0], history[-1]
+    raise NumericalError(
+        f"condensation: tolerance {tol:g} not reached in {max_iterations} iterations; "
+        f"retained-mode errors (frequency, damping ratio): static start {g.frequency_error:.2e},"
+        f" {g.damping_error:.2e}; last {last.frequency_error:.2e}, {last.damping_error:.2e};"
+        f" last relative change of R {last.r_change:.2e}")

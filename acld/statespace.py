@@ -1,0 +1,126 @@
+"""First-order form of a second-order model, and its frequency response.
+
+``Y = [X'; X]`` and ``A = [[-M^-1 D, -M^-1 K], [I, 0]]`` (Eq. 29-30 as corrected in
+NOTES.md). Inputs: the piezo voltage of each patch (V), then a disturbance force (N, by
+default transverse at the tip). Outputs: tip displacement (m), tip velocity (m/s).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+
+from .condense import CondensedModel
+from .errors import ModelError
+from .ghm import GHMModel
+
+OUTPUT_NAMES = ("tip displacement (m)", "tip velocity (m/s)")
+
+
+@dataclass(frozen=True)
+class StateSpaceModel:
+    """``Y' = A Y + B u``, ``z = C Y + D u``.
+
+    Attributes
+    ----------
+    a, b, c, d : numpy.ndarray
+    input_names, output_names : tuple of str
+    """
+
+    a: np.ndarray
+    b: np.ndarray
+    c: np.ndarray
+    d: np.ndarray
+    input_names: tuple
+    output_names: tuple = OUTPUT_NAMES
+
+    @property
+    def n_states(self) -> int:
+        return self.a.shape[0]
+
+    def dc_gain(self) -> np.ndarray:
+        """``D - C A^-1 B`` (outputs x inputs)."""
+        return self.d - self.c @ np.linalg.solve(self.a, self.b)
+
+
+def _input_names(n_patches: int) -> tuple:
+    return tuple(f"voltage patch {p} (V)" for p in range(n_patches)) + ("tip force (N)",)
+
+
+def second_order_state_space(mass, damping, stiffness, forces: np.ndarray, output_dof: int,
+                             input_names: tuple) -> StateSpaceModel:
+    """State space of ``M X'' + D X' + K X = F u`` with tip outputs.
+
+    Parameters
+    ----------
+    mass, damping, stiffness : array_like or sparse
+    forces : numpy.ndarray, shape (n, n_inputs)
+        Force per unit input on each coordinate.
+    output_dof : int
+        Coordinate whose displacement and velocity are the outputs.
+    input_names : tuple of str
+
+    Returns
+    -------
+    StateSpaceModel
+    """
+    dense = lambda x: x.toarray() if hasattr(x, "toarray") else np.asarray(x, float)  # noqa: E731
+    m, d, k = dense(mass), dense(damping), dense(stiffness)
+    n = m.shape[0]
+    factor = sla.cho_factor(m)
+    a = np.zeros((2 * n, 2 * n))
+    a[:n, :n] = -sla.cho_solve(factor, d)
+    a[:n, n:] = -sla.cho_solve(factor, k)
+    a[n:, :n] = np.eye(n)
+    b = np.zeros((2 * n, forces.shape[1]))
+    b[:n] = sla.cho_solve(factor, forces)
+    c = np.zeros((2, 2 * n))
+    c[0, n + output_dof] = 1.0
+    c[1, output_dof] = 1.0
+    return StateSpaceModel(a, b, c, np.zeros((2, forces.shape[1])), input_names)
+
+
+def _forces(piezo_force: np.ndarray, n: int, disturbance_dof: int) -> np.ndarray:
+    if not 0 <= disturbance_dof < n:
+        raise ModelError(f"disturbance_dof: must be a physical DOF in 0..{n - 1}, "
+                         f"got {disturbance_dof}")
+    f = np.zeros((piezo_force.shape[0], piezo_force.shape[1] + 1))
+    f[:, :-1] = piezo_force
+    f[disturbance_dof, -1] = 1.0
+    return f
+
+
+def condensed_state_space(model: CondensedModel,
+                          disturbance_dof: int | None = None) -> StateSpaceModel:
+    """State space of the condensed model (physical coordinates only)."""
+    mesh = model.ghm.structure.mesh
+    dof = mesh.tip_dof if disturbance_dof is None else disturbance_dof
+    forces = _forces(model.piezo_force, model.mass.shape[0], dof)
+    return second_order_state_space(model.mass, model.damping, model.stiffness, forces,
+                                    mesh.tip_dof, _input_names(model.piezo_force.shape[1]))
+
+
+def full_state_space(model: GHMModel, disturbance_dof: int | None = None) -> StateSpaceModel:
+    """State space of the full GHM model (physical and dissipation coordinates)."""
+    mesh = model.structure.mesh
+    dof = mesh.tip_dof if disturbance_dof is None else disturbance_dof
+    forces = _forces(model.piezo_force, model.n_physical, dof)
+    return second_order_state_space(model.mass, model.damping, model.stiffness, forces,
+                                    mesh.tip_dof, _input_names(model.piezo_force.shape[1]))
+
+
+def frequency_response(a, b, c, d, frequencies_hz) -> np.ndarray:
+    """``G(i w) = C (i w I - A)^-1 B + D`` at each frequency.
+
+    Returns
+    -------
+    numpy.ndarray of complex, shape (n_frequencies, n_outputs, n_inputs)
+    """
+    a = np.asarray(a)
+    eye = np.eye(a.shape[0])
+    out = np.empty((len(frequencies_hz), c.shape[0], b.shape[1]), dtype=complex)
+    for i, f in enumerate(np.asarray(frequencies_hz, dtype=float)):
+        out[i] = c @ np.linalg.solve(2j * np.pi * f * eye - a, b) + d
+    return out
