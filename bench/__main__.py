@@ -13,7 +13,7 @@ import platform
 import tempfile
 from pathlib import Path
 
-from . import core
+from . import core, reduction
 
 TARGETS = {
     "numpy_over_lambdify_loop_at_1e5": (">=", 10.0),
@@ -30,7 +30,8 @@ def main(argv=None) -> int:
     results = {"machine": {"python": platform.python_version(), "cpus": os.cpu_count(),
                            "openblas_threads": os.environ.get("OPENBLAS_NUM_THREADS")}}
     sections = [("kernels", core.kernel_throughput), ("assembly", core.assembly_time),
-                ("model", core.structure1_build_and_solve), ("cli", core.cli_wall_time)]
+                ("model", core.structure1_build_and_solve), ("cli", core.cli_wall_time),
+                ("reduction", reduction.reduction_times), ("lqr", reduction.lqr_times)]
     for name, fn in sections:
         print(f"== {name}", flush=True)
         figures = fn()
