@@ -18,6 +18,7 @@ $(STAMP): pyproject.toml setup.py acld/_c_build.py generated/kernels.c generated
 
 run: install
 	$(BIN)/acld table2
+	$(BIN)/acld reproduce --out out
 
 test: install
 	$(BIN)/python -m pytest -q

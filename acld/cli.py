@@ -230,6 +230,57 @@ def _table2(args) -> int:
     return 0
 
 
+def _tune(args) -> int:
+    from . import reduce_model
+    from .objectives import make_problem
+    from .tune import PSOSettings, pso, tune_casadi
+
+    name, config = _load(args)
+    model = reduce_model(config, n_modes=args.modes, backend=args.backend).reduced
+    problem = make_problem(model, args.objective, bounds=tuple(args.bounds),
+                           initial=args.initial)
+    settings = PSOSettings(particles=args.particles, iterations=args.iterations)
+    progress = not args.json
+    runs = {}
+    if args.method in ("pso", "both"):
+        runs["pso"] = pso(problem, settings, seed=args.seed, workers=args.workers,
+                          progress=progress)
+    if args.method in ("casadi", "both"):
+        runs["casadi"] = tune_casadi(problem, max_evaluations=args.evaluations, seed=args.seed)
+    if args.json:
+        out = {k: {key: v for key, v in r.as_dict().items() if key != "history"}
+               for k, r in runs.items()}
+        print(json.dumps(out[args.method] if args.method != "both" else out))
+        return 0
+    print(f"{name}: tuning Q1..Q{model.a.shape[0]} and R, objective {args.objective} "
+          f"({args.initial}), bounds {args.bounds[0]:g}..{args.bounds[1]:g}")
+    for label, r in runs.items():
+        print(f"{label:>7}: objective {r.value:.6g} after {r.evaluations} evaluations "
+              f"in {r.seconds:.2f} s")
+        print(f"         q = [{', '.join(f'{v:.4g}' for v in r.q)}], r = {r.r:.4g}")
+        zeta = ", ".join(f"{100 * z:.2f}%" for z in r.evaluation.damping_ratios)
+        print(f"         closed-loop damping {zeta}; voltage at 1 mm release "
+              f"{abs(r.evaluation.release_voltage_v):.0f} V")
+    return 0
+
+
+def _reproduce(args) -> int:
+    from .report import reproduce
+
+    log = (lambda m: None) if args.json else (lambda m: print(f"... {m}", file=sys.stderr))
+    results = reproduce(args.out, seed=args.seed, progress=not args.json, log=log)
+    if args.json:
+        print(json.dumps({"out": str(args.out), "seconds": results["seconds"],
+                          "claims": results["claims"]}))
+        return 0
+    held = sum(c["holds"] for c in results["claims"])
+    worst = max(abs(d) for t in results["table2"].values() for d in t["full_rel"])
+    print(f"wrote {args.out}/report.md, results.json and figures in {results['seconds']:.1f} s")
+    print(f"Table 2: largest difference {100 * worst:.3f}% of 12 frequencies; "
+          f"qualitative claims holding: {held} of {len(results['claims'])}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``acld`` (exposed for the documentation test)."""
     from .config import PAPER_CONFIGS
@@ -276,6 +327,32 @@ def build_parser() -> argparse.ArgumentParser:
     lqr.add_argument("--json", action="store_true")
     lqr.set_defaults(run=_lqr)
 
+    from .objectives import INITIAL_CONDITIONS, OBJECTIVES
+    from .tune import METHODS
+
+    tune = sub.add_parser("tune", help="tune the LQR weights by PSO and/or CasADi")
+    model_args(tune)
+    tune.add_argument("--modes", type=int, default=4)
+    tune.add_argument("--method", choices=METHODS, default="both")
+    tune.add_argument("--objective", choices=OBJECTIVES, default="closed_loop")
+    tune.add_argument("--initial", choices=INITIAL_CONDITIONS, default="release",
+                      help="reference initial condition of the objective")
+    tune.add_argument("--bounds", type=float, nargs=2, default=[0.01, 100.0],
+                      metavar=("LOWER", "UPPER"))
+    tune.add_argument("--seed", type=int, default=0)
+    tune.add_argument("--particles", type=int, default=30)
+    tune.add_argument("--iterations", type=int, default=30)
+    tune.add_argument("--evaluations", type=int, default=90, help="CasADi evaluation budget")
+    tune.add_argument("--workers", type=int, default=1, help="processes for the PSO")
+    tune.add_argument("--json", action="store_true")
+    tune.set_defaults(run=_tune)
+
+    rep = sub.add_parser("reproduce", help="the paper's section 5: report, results, figures")
+    rep.add_argument("--out", default="out", help="output folder (default: out)")
+    rep.add_argument("--seed", type=int, default=0)
+    rep.add_argument("--json", action="store_true")
+    rep.set_defaults(run=_reproduce)
+
     table2 = sub.add_parser("table2", help="the paper's Table 2 against this model")
     table2.add_argument("--backend", choices=BACKENDS, default=None)
     table2.add_argument("--json", action="store_true")
@@ -285,7 +362,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``acld`` console script; returns the exit code."""
-    args = build_parser().parse_args(argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as exc:  # argparse: usage errors (2) and --help (0)
+        return int(exc.code or 0)
     try:
         return args.run(args)
     except AcldError as exc:

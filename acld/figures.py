@@ -57,3 +57,50 @@ def plot_bode(frequencies_hz: np.ndarray, curves: dict[str, np.ndarray], title: 
         ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
     return save_figure(fig, path)
+
+
+def plot_time(curves: dict[str, tuple[np.ndarray, np.ndarray]], ylabel: str, title: str,
+              path: str | Path) -> Path:
+    """Time histories on one axis: label -> (time_s, values)."""
+    fig, ax = plt.subplots(figsize=(7.5, 3.8))
+    for label, (t, y) in curves.items():
+        ax.plot(t, y, lw=1.0, label=label)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
+def plot_spectrum(curves: dict[str, tuple[np.ndarray, np.ndarray]], title: str,
+                  path: str | Path, f_max: float) -> Path:
+    """Amplitude spectra: label -> (frequencies_hz, amplitude_v)."""
+    fig, ax = plt.subplots(figsize=(7.5, 3.8))
+    for label, (f, a) in curves.items():
+        keep = f <= f_max
+        ax.plot(f[keep], a[keep], lw=1.0, label=label)
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_ylabel("voltage amplitude (V)")
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
+def plot_histories(curves: dict[str, np.ndarray], title: str, path: str | Path) -> Path:
+    """Best objective against objective evaluations, one curve per tuner."""
+    fig, ax = plt.subplots(figsize=(7.0, 3.8))
+    for label, values in curves.items():
+        x, y = values
+        ax.plot(x, y, lw=1.2, label=label, marker=".", ms=3)
+    ax.set_xscale("log")
+    ax.set_xlabel("objective evaluations")
+    ax.set_ylabel("best objective")
+    ax.set_title(title)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return save_figure(fig, path)

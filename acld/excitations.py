@@ -1,0 +1,72 @@
+"""The paper's disturbances (section 5, Figs. 14-16) as tip-force signals.
+
+``impulse``
+    A force impulse of ``amplitude`` N s at ``t = 0``: exactly an initial state
+    ``x(0+) = B_d * amplitude``.
+``aperiodic``
+    A "complex aperiodic" force, a sum of sines at incommensurate frequencies (ratios
+    ``sqrt(2)``, ``sqrt(3)``, ``pi``) around the first two modes:
+    ``f(t) = A [sin(2 pi f1 t / sqrt 2) + sin(2 pi sqrt(3) f1 t) + sin(2 pi f2 t / pi)]``.
+``white_noise``
+    Gaussian white noise of standard deviation ``amplitude`` N at the sample rate, from a
+    seed, held over each sample.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import ModelError
+from .simulate import Response, simulate
+from .truncate import ReducedModel
+
+EXCITATIONS = ("impulse", "aperiodic", "white_noise")
+
+
+def aperiodic_force(time_s: np.ndarray, f1_hz: float, f2_hz: float,
+                    amplitude_n: float) -> np.ndarray:
+    """The complex aperiodic signal of the module docstring (N)."""
+    freqs = (f1_hz / np.sqrt(2.0), np.sqrt(3.0) * f1_hz, f2_hz / np.pi)
+    return amplitude_n * sum(np.sin(2 * np.pi * f * time_s) for f in freqs)
+
+
+def excite(model: ReducedModel, gain: np.ndarray | None, excitation: str,
+           duration: float = 0.5, dt: float = 1e-4, amplitude: float = 1.0,
+           seed: int = 0) -> Response:
+    """Response of ``model`` (open loop if ``gain`` is None) to one excitation at the tip.
+
+    Parameters
+    ----------
+    model : ReducedModel
+    gain : numpy.ndarray or None
+        State feedback in volts per state unit.
+    excitation : {"impulse", "aperiodic", "white_noise"}
+    duration, dt : float
+        Seconds.
+    amplitude : float
+        N s (impulse), N (aperiodic: each sine; white noise: standard deviation).
+    seed : int
+        White-noise seed.
+
+    Returns
+    -------
+    Response
+    """
+    if excitation not in EXCITATIONS:
+        raise ModelError(f"excitation: unknown {excitation!r} "
+                         f"(choose from {', '.join(EXCITATIONS)})")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+        raise ModelError(f"seed: must be an integer, got {seed!r}")
+    if not (dt > 0 and duration > dt):
+        raise ModelError(f"duration, dt: need duration > dt > 0, got {duration!r}, {dt!r}")
+    t = np.arange(int(round(duration / dt)) + 1) * dt
+    nv = model.n_voltages
+    if excitation == "impulse":
+        x0 = model.b[:, nv] * amplitude
+        return simulate(model, gain, np.zeros(t.size), dt, x0=x0)
+    if excitation == "aperiodic":
+        f1, f2 = model.frequencies_hz[0], model.frequencies_hz[min(1, model.n_modes - 1)]
+        force = aperiodic_force(t, f1, f2, amplitude)
+    else:
+        force = np.random.default_rng(int(seed)).normal(0.0, amplitude, t.size)
+    return simulate(model, gain, force, dt)

@@ -1,0 +1,105 @@
+"""Responses: exact discretisation, static limits, excitations and the voltage spectrum."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import acld
+from acld.excitations import aperiodic_force, excite
+from acld.simulate import (Response, free_vibration, settling_time, simulate, voltage_spectrum,
+                           zoh)
+
+
+@pytest.fixture(scope="module")
+def s2():
+    return acld.reduce_model(acld.paper_config("structure2")).reduced
+
+
+def test_zoh_of_a_double_integrator_is_exact():
+    a = np.array([[0.0, 1.0], [0.0, 0.0]])
+    b = np.array([[0.0], [1.0]])
+    ad, bd = zoh(a, b, 0.1)
+    np.testing.assert_allclose(ad, [[1.0, 0.1], [0.0, 1.0]], atol=1e-15)
+    np.testing.assert_allclose(bd, [[0.005], [0.1]], atol=1e-15)
+
+
+def test_constant_force_settles_to_the_static_deflection(s2):
+    # Closed form: the DC gain, -C A^-1 B + D, of the disturbance input.
+    model = type(s2)(**{**s2.__dict__, "a": s2.a - 50.0 * np.diag(np.tile([0, 1], 4))})
+    resp = simulate(model, None, np.full(40001, 0.02), 1e-4)
+    static = 0.02 * (model.d[0, 1] - model.c[0] @ np.linalg.solve(model.a, model.b[:, 1]))
+    assert resp.tip_displacement_m[-1] == pytest.approx(static, rel=1e-6)
+
+
+def test_open_loop_free_vibration_decays_at_the_first_mode_damping(s2):
+    resp = free_vibration(s2, None, 0.01, duration=2.0, dt=1e-4)
+    # Peak envelope of a lightly damped first mode: exp(-zeta w t).
+    z, w = s2.damping_ratios[0], 2 * np.pi * s2.frequencies_hz[0]
+    y = resp.tip_displacement_m
+    late = np.abs(y[resp.time_s > 1.5]).max() / np.abs(y[resp.time_s < 0.5]).max()
+    assert late == pytest.approx(np.exp(-z * w * 1.5), rel=0.05)
+
+
+def test_release_starts_from_the_static_deflection(s2):
+    resp = free_vibration(s2, None, 0.01, duration=0.01)
+    static = -0.01 * s2.c[0] @ np.linalg.solve(s2.a, s2.b[:, 1])
+    assert resp.tip_displacement_m[0] == pytest.approx(static, rel=1e-12)
+    # At rest the velocity output is zero but for the truncated modes' share of C B (the
+    # displacement rows of B do not sum to zero over four modes): under 1% of w1 * static.
+    w1 = 2 * np.pi * s2.frequencies_hz[0]
+    assert abs(resp.tip_velocity_m_s[0]) < 0.01 * w1 * abs(static)
+
+
+def test_settling_time():
+    t = np.linspace(0, 1, 1001)
+    y = np.exp(-10 * t) * np.cos(60 * t)
+    ts = settling_time(t, y)
+    assert ts == pytest.approx(np.log(50) / 10, abs=0.02)
+    assert settling_time(t, np.cos(60 * t)) == float("inf")
+
+
+def test_voltage_spectrum_recovers_a_sine_amplitude():
+    t = np.arange(10000) * 1e-4
+    v = 3.0 * np.sin(2 * np.pi * 50.0 * t)
+    zero = np.zeros_like(t)
+    resp = Response(t, np.zeros((t.size, 1)), zero, zero, v, zero)
+    f, amp = voltage_spectrum(resp)
+    assert f[np.argmax(amp)] == pytest.approx(50.0)
+    assert amp.max() == pytest.approx(3.0, rel=1e-6)
+
+
+def test_impulse_equals_its_initial_state(s2):
+    a = excite(s2, None, "impulse", duration=0.05, amplitude=2e-4)
+    x0 = s2.b[:, 1] * 2e-4
+    np.testing.assert_allclose(a.states[0], x0)
+    later = free_like = a.states[100]
+    from scipy.linalg import expm
+
+    np.testing.assert_allclose(later, expm(s2.a * a.time_s[100]) @ x0, rtol=1e-9,
+                               atol=1e-12 * np.abs(x0).max())
+    del free_like
+
+
+def test_white_noise_is_seeded_and_aperiodic_is_a_sum_of_sines(s2):
+    a = excite(s2, None, "white_noise", duration=0.1, amplitude=0.01, seed=4)
+    b = excite(s2, None, "white_noise", duration=0.1, amplitude=0.01, seed=4)
+    c = excite(s2, None, "white_noise", duration=0.1, amplitude=0.01, seed=5)
+    np.testing.assert_array_equal(a.disturbance_n, b.disturbance_n)
+    assert not np.array_equal(a.disturbance_n, c.disturbance_n)
+    assert a.disturbance_n.std() == pytest.approx(0.01, rel=0.1)
+    t = np.linspace(0, 1, 5)
+    f = aperiodic_force(t, 10.0, 60.0, 2.0)
+    manual = 2.0 * (np.sin(2 * np.pi * 10 / np.sqrt(2) * t) + np.sin(2 * np.pi * np.sqrt(3) * 10 * t)
+                    + np.sin(2 * np.pi * 60 / np.pi * t))
+    np.testing.assert_allclose(f, manual)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"excitation": "chirp"}, "excitation: unknown 'chirp'"),
+    ({"excitation": "white_noise", "seed": 1.5}, "seed: must be an integer"),
+    ({"excitation": "impulse", "duration": 0.0}, "duration"),
+])
+def test_bad_excitation_arguments(s2, kwargs, match):
+    with pytest.raises(acld.ModelError, match=match):
+        excite(s2, None, **kwargs)
