@@ -7,6 +7,11 @@ The runtime pipeline, one module per stage::
     assemble Mesh -> StructuralMatrices    (acld.assemble, generated kernels)
     ghm      StructuralMatrices -> GHMModel (acld.ghm)
     modal    GHMModel -> ModalResult       (acld.modal)
+    reduce   GHMModel -> CondensedModel -> ReducedModel (acld.condense, acld.truncate)
+    control  ReducedModel -> (K, S, E)     (acld.control)
+    tune     ReducedModel -> TuningResult  (acld.objectives, acld.tune)
+    simulate ReducedModel, K -> Response   (acld.simulate, acld.excitations)
+    report   everything -> report.md       (acld.report)
 
 The element kernels are generated from a SymPy derivation (``codegen/``) into
 ``acld.generated``; importing acld never imports SymPy or CasADi.
@@ -20,7 +25,38 @@ from .errors import AcldError, ConfigError, ModelError, NumericalError
 from .ghm import GHMModel, build_ghm
 from .mesh import Mesh, build_mesh
 from .modal import ModalResult, modal_analysis
-from .pipeline import Reduction, build_model, full_modes, reduce_model
+from .pipeline import Reduction, build_model, full_modes, reduce_model  # noqa: F401
+
+
+def lqr(a, b, q, r, method: str = "scipy"):
+    """Linear quadratic regulator; see :func:`acld.control.lqr`.
+
+    Parameters
+    ----------
+    a, b, q, r : array_like
+        State matrix, input matrix, state weight, input weight.
+    method : {"scipy", "casadi"}
+
+    Returns
+    -------
+    tuple
+        ``(K, S, E)``: gain, Riccati solution, closed-loop eigenvalues.
+    """
+    from .control import lqr as _lqr
+
+    return _lqr(a, b, q, r, method=method)
+
+
+def load_model(path):
+    """Read a reduced model written by ``acld reduce``; see :func:`acld.export.load_model`.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+    """
+    from .export import load_model as _load_model
+
+    return _load_model(path)
 
 __version__ = "0.1.0"
 
@@ -28,5 +64,5 @@ __all__ = [
     "AcldError", "BeamConfig", "ConfigError", "GHMModel", "Mesh", "ModalResult", "ModelError",
     "NumericalError", "StructuralMatrices", "assemble", "build_ghm", "build_mesh",
     "build_model", "full_modes", "load_config", "loads_config", "modal_analysis",
-    "paper_config", "parse_config",
+    "paper_config", "parse_config", "Reduction", "reduce_model", "lqr", "load_model",
 ]

@@ -233,7 +233,7 @@ def _table2(args) -> int:
 def _tune(args) -> int:
     from . import reduce_model
     from .objectives import make_problem
-    from .tune import PSOSettings, pso, tune_casadi
+    from .tune import PSOSettings, default_workers, pso, tune_casadi
 
     name, config = _load(args)
     model = reduce_model(config, n_modes=args.modes, backend=args.backend).reduced
@@ -243,7 +243,8 @@ def _tune(args) -> int:
     progress = not args.json
     runs = {}
     if args.method in ("pso", "both"):
-        runs["pso"] = pso(problem, settings, seed=args.seed, workers=args.workers,
+        workers = default_workers() if args.workers is None else args.workers
+        runs["pso"] = pso(problem, settings, seed=args.seed, workers=workers,
                           progress=progress)
     if args.method in ("casadi", "both"):
         runs["casadi"] = tune_casadi(problem, max_evaluations=args.evaluations, seed=args.seed)
@@ -343,7 +344,8 @@ def build_parser() -> argparse.ArgumentParser:
     tune.add_argument("--particles", type=int, default=30)
     tune.add_argument("--iterations", type=int, default=30)
     tune.add_argument("--evaluations", type=int, default=90, help="CasADi evaluation budget")
-    tune.add_argument("--workers", type=int, default=1, help="processes for the PSO")
+    tune.add_argument("--workers", type=int, default=None,
+                      help="processes for the PSO (default: the cores, at most 2)")
     tune.add_argument("--json", action="store_true")
     tune.set_defaults(run=_tune)
 

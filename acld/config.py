@@ -252,7 +252,19 @@ def load_config(path: str | Path) -> BeamConfig:
 
 
 def loads_config(text: str, source: str = "<string>") -> BeamConfig:
-    """Parse and validate configuration text (TOML)."""
+    """Parse and validate configuration text (TOML).
+
+    Parameters
+    ----------
+    text : str
+        The TOML document.
+    source : str
+        Where it came from, for messages.
+
+    Returns
+    -------
+    BeamConfig
+    """
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

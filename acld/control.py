@@ -38,6 +38,18 @@ def _matrix(name: str, value, shape: tuple[int, int]) -> np.ndarray:
 def validate_weights(q, r, n_states: int, n_inputs: int) -> tuple[np.ndarray, np.ndarray]:
     """Check ``Q`` (symmetric PSD, ``n x n``) and ``R`` (symmetric PD, ``m x m``).
 
+    Parameters
+    ----------
+    q, r : array_like
+        The weights.
+    n_states, n_inputs : int
+        Expected sizes.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``(Q, R)`` as 2-D float arrays.
+
     Raises
     ------
     ModelError
@@ -58,7 +70,18 @@ def validate_weights(q, r, n_states: int, n_inputs: int) -> tuple[np.ndarray, np
 
 
 def care_residual(a, b, q, r, s) -> float:
-    """Relative residual ``||A^T S + S A - S B R^-1 B^T S + Q|| / (||Q|| + 2||A|| ||S||)``."""
+    """Relative CARE residual.
+
+    Parameters
+    ----------
+    a, b, q, r, s : numpy.ndarray
+        The equation's matrices and a candidate solution ``S``.
+
+    Returns
+    -------
+    float
+        ``||A^T S + S A - S B R^-1 B^T S + Q|| / (||Q|| + 2 ||A|| ||S||)``.
+    """
     res = a.T @ s + s @ a - s @ b @ np.linalg.solve(r, b.T @ s) + q
     scale = np.linalg.norm(q) + 2 * np.linalg.norm(a) * np.linalg.norm(s)
     return float(np.linalg.norm(res) / max(scale, 1e-300))
@@ -181,6 +204,11 @@ def _symmetric_from_upper(ca, x, n, iu):
 
 def kleinman_start(a, b, q, r) -> np.ndarray:
     """A start from which Newton converges to the stabilising CARE root.
+
+    Parameters
+    ----------
+    a, b, q, r : numpy.ndarray
+        The CARE's matrices.
 
     The open-loop Lyapunov solution ``A^T S + S A + Q = 0`` when ``A`` is stable (the
     first step of Kleinman's iteration with ``K = 0``); otherwise SciPy's solution.

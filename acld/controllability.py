@@ -71,6 +71,10 @@ def check_controllability(model: ReducedModel) -> ModalControllability:
 def require_controllable(model: ReducedModel) -> ModalControllability:
     """:func:`check_controllability`, raising if a retained mode is lost.
 
+    Parameters
+    ----------
+    model : ReducedModel
+
     Raises
     ------
     NumericalError

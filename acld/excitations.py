@@ -25,7 +25,22 @@ EXCITATIONS = ("impulse", "aperiodic", "white_noise")
 
 def aperiodic_force(time_s: np.ndarray, f1_hz: float, f2_hz: float,
                     amplitude_n: float) -> np.ndarray:
-    """The complex aperiodic signal of the module docstring (N)."""
+    """The complex aperiodic signal of the module docstring.
+
+    Parameters
+    ----------
+    time_s : numpy.ndarray
+        Sample times (s).
+    f1_hz, f2_hz : float
+        First and second natural frequencies (Hz).
+    amplitude_n : float
+        Amplitude of each sine (N).
+
+    Returns
+    -------
+    numpy.ndarray
+        Force (N).
+    """
     freqs = (f1_hz / np.sqrt(2.0), np.sqrt(3.0) * f1_hz, f2_hz / np.pi)
     return amplitude_n * sum(np.sin(2 * np.pi * f * time_s) for f in freqs)
 

@@ -61,7 +61,16 @@ def plot_bode(frequencies_hz: np.ndarray, curves: dict[str, np.ndarray], title: 
 
 def plot_time(curves: dict[str, tuple[np.ndarray, np.ndarray]], ylabel: str, title: str,
               path: str | Path) -> Path:
-    """Time histories on one axis: label -> (time_s, values)."""
+    """Time histories on one axis.
+
+    Parameters
+    ----------
+    curves : dict
+        Label -> ``(time_s, values)``.
+    ylabel, title : str
+    path : str or pathlib.Path
+        PNG written atomically.
+    """
     fig, ax = plt.subplots(figsize=(7.5, 3.8))
     for label, (t, y) in curves.items():
         ax.plot(t, y, lw=1.0, label=label)
@@ -76,7 +85,17 @@ def plot_time(curves: dict[str, tuple[np.ndarray, np.ndarray]], ylabel: str, tit
 
 def plot_spectrum(curves: dict[str, tuple[np.ndarray, np.ndarray]], title: str,
                   path: str | Path, f_max: float) -> Path:
-    """Amplitude spectra: label -> (frequencies_hz, amplitude_v)."""
+    """Amplitude spectra.
+
+    Parameters
+    ----------
+    curves : dict
+        Label -> ``(frequencies_hz, amplitude_v)``.
+    title : str
+    path : str or pathlib.Path
+    f_max : float
+        Upper end of the frequency axis (Hz).
+    """
     fig, ax = plt.subplots(figsize=(7.5, 3.8))
     for label, (f, a) in curves.items():
         keep = f <= f_max
@@ -91,7 +110,15 @@ def plot_spectrum(curves: dict[str, tuple[np.ndarray, np.ndarray]], title: str,
 
 
 def plot_histories(curves: dict[str, np.ndarray], title: str, path: str | Path) -> Path:
-    """Best objective against objective evaluations, one curve per tuner."""
+    """Best objective against objective evaluations, one curve per tuner.
+
+    Parameters
+    ----------
+    curves : dict
+        Label -> ``(evaluations, best values)``.
+    title : str
+    path : str or pathlib.Path
+    """
     fig, ax = plt.subplots(figsize=(7.0, 3.8))
     for label, values in curves.items():
         x, y = values

@@ -69,6 +69,11 @@ class GHMModel:
 def positive_spectrum(k_v: sps.spmatrix) -> tuple[np.ndarray, np.ndarray]:
     """Positive eigenpairs of a PSD sparse matrix, from the rows it touches only.
 
+    Parameters
+    ----------
+    k_v : scipy.sparse matrix
+        A patch's assembled shear stiffness.
+
     Returns
     -------
     lambda_v : numpy.ndarray, shape (r,)

@@ -60,7 +60,16 @@ class ModalResult:
 
 
 def state_matrix(mass, damping, stiffness) -> np.ndarray:
-    """``A = [[-M^-1 D, -M^-1 K], [I, 0]]`` for the state ``Y = [X'; X]`` (NOTES.md, Eq. 30)."""
+    """``A = [[-M^-1 D, -M^-1 K], [I, 0]]`` for the state ``Y = [X'; X]`` (NOTES.md, Eq. 30).
+
+    Parameters
+    ----------
+    mass, damping, stiffness : array_like or scipy.sparse matrix
+
+    Returns
+    -------
+    numpy.ndarray
+    """
     m = _dense(mass)
     n = m.shape[0]
     factor = sla.cho_factor(m)

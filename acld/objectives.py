@@ -175,7 +175,15 @@ class Evaluation:
 
 
 def voltage_excess(release_voltage_v: float, limit_v: float) -> float:
-    """``max(0, |V(0)| / V_max - 1)``."""
+    """``max(0, |V(0)| / V_max - 1)``.
+
+    Parameters
+    ----------
+    release_voltage_v : float
+        ``V(0)`` (V).
+    limit_v : float
+        ``V_max`` (V).
+    """
     return max(0.0, abs(release_voltage_v) / limit_v - 1.0)
 
 

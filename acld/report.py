@@ -27,7 +27,7 @@ from .pipeline import reduce_model
 from .simulate import free_vibration, settling_time, voltage_spectrum
 from .statespace import frequency_response, full_state_space
 from .truncate import REFERENCE_DISPLACEMENT_M, REFERENCE_VOLTAGE_V
-from .tune import PSOSettings, pso, tune_casadi
+from .tune import PSOSettings, default_workers, pso, tune_casadi
 
 STRUCTURES = ("structure1", "structure2", "structure3")
 #: Static tip load (N) released in the free-vibration figures (the paper does not state it).
@@ -127,6 +127,7 @@ def _run(folder: Path, seed, settings, budget, progress, log) -> dict:
     from . import figures
 
     start = time.perf_counter()
+    workers = default_workers()
     res: dict = {"settings": {
         "seed": seed, "pso": settings.__dict__, "casadi_evaluations": budget,
         "reference_displacement_m": REFERENCE_DISPLACEMENT_M,
@@ -197,7 +198,7 @@ def _run(folder: Path, seed, settings, budget, progress, log) -> dict:
             log(f"tuning {s} ({objective}): PSO and CasADi")
             name, _, initial = objective.partition("/")
             problem = make_problem(red[s].reduced, name, initial=initial or "release")
-            p = pso(problem, settings, seed=seed, progress=progress)
+            p = pso(problem, settings, seed=seed, workers=workers, progress=progress)
             c = tune_casadi(problem, max_evaluations=budget, seed=seed)
             polish = tune_casadi(problem, starts=p.theta, max_evaluations=budget, seed=seed)
             tuning[s][objective] = {"pso": p.as_dict(), "casadi": c.as_dict(),

@@ -47,7 +47,20 @@ class Response:
 
 
 def zoh(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact zero-order-hold discretisation ``(A_d, B_d)`` of ``(A, B)`` with step ``dt``."""
+    """Exact zero-order-hold discretisation.
+
+    Parameters
+    ----------
+    a, b : numpy.ndarray
+        Continuous ``(A, B)``.
+    dt : float
+        Step (s).
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``(A_d, B_d)``.
+    """
     n, m = b.shape
     block = np.zeros((n + m, n + m))
     block[:n, :n], block[:n, n:] = a, b
@@ -138,8 +151,19 @@ def _response(model, gain, x, force, dt) -> Response:
 
 
 def settling_time(time_s: np.ndarray, signal: np.ndarray, band: float = SETTLING_BAND) -> float:
-    """Time after which ``|signal|`` stays below ``band * max|signal|``; ``inf`` if it
-    has not settled by the last sample."""
+    """Time after which ``|signal|`` stays below ``band * max|signal|``.
+
+    Parameters
+    ----------
+    time_s, signal : numpy.ndarray
+    band : float
+        Fraction of the peak.
+
+    Returns
+    -------
+    float
+        Seconds; ``inf`` if it has not settled by the last sample.
+    """
     mag = np.abs(signal)
     above = np.flatnonzero(mag > band * mag.max())
     if above.size == 0:
@@ -151,6 +175,10 @@ def settling_time(time_s: np.ndarray, signal: np.ndarray, band: float = SETTLING
 
 def voltage_spectrum(response: Response) -> tuple[np.ndarray, np.ndarray]:
     """Single-sided amplitude spectrum of the control voltage (paper Fig. 13).
+
+    Parameters
+    ----------
+    response : Response
 
     Returns
     -------

@@ -94,7 +94,18 @@ def _forces(piezo_force: np.ndarray, n: int, disturbance_dof: int) -> np.ndarray
 
 def condensed_state_space(model: CondensedModel,
                           disturbance_dof: int | None = None) -> StateSpaceModel:
-    """State space of the condensed model (physical coordinates only)."""
+    """State space of the condensed model (physical coordinates only).
+
+    Parameters
+    ----------
+    model : CondensedModel
+    disturbance_dof : int, optional
+        Physical DOF of the disturbance force; default the tip's transverse DOF.
+
+    Returns
+    -------
+    StateSpaceModel
+    """
     mesh = model.ghm.structure.mesh
     dof = mesh.tip_dof if disturbance_dof is None else disturbance_dof
     forces = _forces(model.piezo_force, model.mass.shape[0], dof)
@@ -103,7 +114,18 @@ def condensed_state_space(model: CondensedModel,
 
 
 def full_state_space(model: GHMModel, disturbance_dof: int | None = None) -> StateSpaceModel:
-    """State space of the full GHM model (physical and dissipation coordinates)."""
+    """State space of the full GHM model (physical and dissipation coordinates).
+
+    Parameters
+    ----------
+    model : GHMModel
+    disturbance_dof : int, optional
+        Physical DOF of the disturbance force; default the tip's transverse DOF.
+
+    Returns
+    -------
+    StateSpaceModel
+    """
     mesh = model.structure.mesh
     dof = mesh.tip_dof if disturbance_dof is None else disturbance_dof
     forces = _forces(model.piezo_force, model.n_physical, dof)
@@ -113,6 +135,12 @@ def full_state_space(model: GHMModel, disturbance_dof: int | None = None) -> Sta
 
 def frequency_response(a, b, c, d, frequencies_hz) -> np.ndarray:
     """``G(i w) = C (i w I - A)^-1 B + D`` at each frequency.
+
+    Parameters
+    ----------
+    a, b, c, d : numpy.ndarray
+        The state-space matrices.
+    frequencies_hz : array_like
 
     Returns
     -------

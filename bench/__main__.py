@@ -13,13 +13,17 @@ import platform
 import tempfile
 from pathlib import Path
 
-from . import core, reduction
+from . import core, reduction, tuning
 
 TARGETS = {
     "numpy_over_lambdify_loop_at_1e5": (">=", 10.0),
     "c_over_numpy_at_1e5": (">=", 5.0),
     "structure1_build_and_solve_s": ("<", 0.020),
     "cli_modes_structure1_s": ("<", 1.5),
+    "objective_eval_over_bare_care": ("<=", 2.0),
+    "casadi_over_pso_best": ("<=", 1.001),
+    "casadi_over_pso_evaluations": ("<=", 0.1),
+    "reproduce_s": ("<", 120.0),
 }
 
 
@@ -31,7 +35,8 @@ def main(argv=None) -> int:
                            "openblas_threads": os.environ.get("OPENBLAS_NUM_THREADS")}}
     sections = [("kernels", core.kernel_throughput), ("assembly", core.assembly_time),
                 ("model", core.structure1_build_and_solve), ("cli", core.cli_wall_time),
-                ("reduction", reduction.reduction_times), ("lqr", reduction.lqr_times)]
+                ("reduction", reduction.reduction_times), ("lqr", reduction.lqr_times),
+                ("tuning", tuning.tuning_times), ("reproduce", tuning.reproduce_time)]
     for name, fn in sections:
         print(f"== {name}", flush=True)
         figures = fn()
@@ -47,7 +52,7 @@ def _verdict(key: str, value: float) -> str:
     if key not in TARGETS:
         return ""
     op, limit = TARGETS[key]
-    ok = value >= limit if op == ">=" else value < limit
+    ok = {">=": value >= limit, "<": value < limit, "<=": value <= limit}[op]
     return f"   target {op} {limit:g}: {'met' if ok else 'NOT MET'}"
 
 
