@@ -106,11 +106,8 @@ def condensed_state_space(model: CondensedModel,
     -------
     StateSpaceModel
     """
-    mesh = model.ghm.structure.mesh
-    dof = mesh.tip_dof if disturbance_dof is None else disturbance_dof
-    forces = _forces(model.piezo_force, model.mass.shape[0], dof)
-    return second_order_state_space(model.mass, model.damping, model.stiffness, forces,
-                                    mesh.tip_dof, _input_names(model.piezo_force.shape[1]))
+    return _tip_state_space(model, model.ghm.structure.mesh, model.mass.shape[0],
+                            disturbance_dof)
 
 
 def full_state_space(model: GHMModel, disturbance_dof: int | None = None) -> StateSpaceModel:
@@ -126,9 +123,12 @@ def full_state_space(model: GHMModel, disturbance_dof: int | None = None) -> Sta
     -------
     StateSpaceModel
     """
-    mesh = model.structure.mesh
+    return _tip_state_space(model, model.structure.mesh, model.n_physical, disturbance_dof)
+
+
+def _tip_state_space(model, mesh, n_physical: int, disturbance_dof) -> StateSpaceModel:
     dof = mesh.tip_dof if disturbance_dof is None else disturbance_dof
-    forces = _forces(model.piezo_force, model.n_physical, dof)
+    forces = _forces(model.piezo_force, n_physical, dof)
     return second_order_state_space(model.mass, model.damping, model.stiffness, forces,
                                     mesh.tip_dof, _input_names(model.piezo_force.shape[1]))
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import subprocess
 import sys
 import time
@@ -64,10 +66,8 @@ def kernel_throughput(sizes=(1_000, 10_000, 100_000)) -> dict:
 
 def assembly_time(n_elements: int = 100_000) -> dict:
     """Assembly of a beam treated over its whole length into sparse matrices."""
-    text = acld.paper_config("structure1")
-    cfg = acld.loads_config(_whole_beam_toml(n_elements))
+    cfg = whole_beam_config(n_elements)
     mesh = acld.build_mesh(cfg)
-    del text
     out = {}
     for backend in ["numpy"] + (["c"] if kernels.c_available() else []):
         out[f"assemble_s_{n_elements}_{backend}"] = median_seconds(
@@ -98,27 +98,8 @@ def cli_wall_time(repeat: int = 5) -> dict:
     return {"cli_modes_structure1_s": sorted(samples)[repeat // 2]}
 
 
-def _whole_beam_toml(n: int) -> str:
-    return f"""
-[beam]
-length = 0.2616
-width = 0.0127
-thickness = 0.002286
-youngs_modulus = 7.1e10
-density = 2700.0
-[mesh]
-elements = {n}
-[[patches]]
-start = 0.0
-length = 0.2616
-[patches.viscoelastic]
-thickness = 0.00025
-density = 1250.0
-g_inf = 5.0e5
-ghm = [ {{ alpha = 6.0, zeta = 4.0, omega = 1.0e4 }} ]
-[patches.piezo]
-thickness = 0.000762
-youngs_modulus = 7.4e10
-density = 7600.0
-d31 = -1.75e-10
-"""
+def whole_beam_config(n: int):
+    """Structure 1's materials with the treatment over the whole beam, ``n`` elements."""
+    s1 = acld.paper_config("structure1")
+    patch = dataclasses.replace(s1.patches[0], start=0.0, length=s1.beam.length)
+    return dataclasses.replace(s1, elements=n, patches=(patch,))

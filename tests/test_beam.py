@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -12,17 +14,8 @@ BETA_L = np.array([1.87510407, 4.69409113, 7.85475744, 10.99554073])
 
 
 def bare(elements: int):
-    text = f"""
-[beam]
-length = 0.2616
-width = 0.0127
-thickness = 0.002286
-youngs_modulus = 7.1e10
-density = 2700.0
-[mesh]
-elements = {elements}
-"""
-    return acld.loads_config(text)
+    """The paper's bare beam (Table 1) on ``elements`` equal elements."""
+    return dataclasses.replace(acld.paper_config("bare"), elements=elements)
 
 
 def closed_form_hz(cfg) -> np.ndarray:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -20,8 +22,8 @@ def test_structure1_dofs():
 
 def test_patch_at_the_root_keeps_its_u_p_free():
     cfg = acld.paper_config("structure1")
-    text = _with_patch_start(0.0)
-    mesh = acld.build_mesh(acld.loads_config(text))
+    at_root = dataclasses.replace(cfg, patches=(dataclasses.replace(cfg.patches[0], start=0.0),))
+    mesh = acld.build_mesh(at_root)
     assert mesh.node_dofs[0, 3] == 0  # u_p of node 0 is free, w/theta/u_b clamped
     assert cfg.elements == mesh.n_elements
 
@@ -47,29 +49,3 @@ def test_sparse_assembly_equals_element_by_element_sum():
         block = kern.beam_stiffness(mesh.beam_params[i:i + 1])[0]
         k[np.ix_(d[keep], d[keep])] += block[np.ix_(keep, keep)]
     np.testing.assert_allclose(st.stiffness.toarray(), k, rtol=0, atol=1e-9 * np.abs(k).max())
-
-
-def _with_patch_start(start: float) -> str:
-    return f"""
-[beam]
-length = 0.2616
-width = 0.0127
-thickness = 0.002286
-youngs_modulus = 7.1e10
-density = 2700.0
-[mesh]
-elements = 8
-[[patches]]
-start = {start}
-length = 0.0654
-[patches.viscoelastic]
-thickness = 0.00025
-density = 1250.0
-g_inf = 5.0e5
-ghm = [ {{ alpha = 6.0, zeta = 4.0, omega = 1.0e4 }} ]
-[patches.piezo]
-thickness = 0.000762
-youngs_modulus = 7.4e10
-density = 7600.0
-d31 = -1.75e-10
-"""
