@@ -268,7 +268,8 @@ def _tune(args) -> int:
 def _reproduce(args) -> int:
     from .report import reproduce
 
-    log = (lambda m: None) if args.json else (lambda m: print(f"... {m}", file=sys.stderr))
+    quiet = args.json or not sys.stderr.isatty()
+    log = (lambda m: None) if quiet else (lambda m: print(f"... {m}", file=sys.stderr))
     results = reproduce(args.out, seed=args.seed, progress=not args.json, log=log)
     if args.json:
         print(json.dumps({"out": str(args.out), "seconds": results["seconds"],
