@@ -71,3 +71,30 @@ def test_backends_give_the_same_model():
     a = acld.full_modes(acld.build_model(cfg, backend="numpy")).first(4)
     b = acld.full_modes(acld.build_model(cfg, backend="c")).first(4)
     np.testing.assert_allclose(a.eigenvalues, b.eigenvalues, rtol=1e-10)
+
+
+def test_two_ghm_terms_add_two_sets_of_dissipation_coordinates():
+    import dataclasses
+
+    from acld.config import GHMTerm
+
+    cfg = acld.paper_config("structure1")
+    patch = cfg.patches[0]
+    terms = (GHMTerm(6.0, 4.0, 1e4), GHMTerm(2.0, 1.5, 2e3))
+    vem = dataclasses.replace(patch.viscoelastic, ghm=terms)
+    cfg2 = dataclasses.replace(cfg, patches=(dataclasses.replace(patch, viscoelastic=vem),))
+    model = acld.build_model(cfg2)
+    rank = model.dissipation_ranks[0]
+    assert model.n_dissipation == 2 * rank
+    # Eq. (19) with the two-term G*(s): the Schur complement of the dissipation block.
+    st, n = model.structure, model.n_physical
+    s = 2j * np.pi * 300.0
+    dyn = (s**2 * model.mass + s * model.damping + model.stiffness).toarray()
+    schur = dyn[:n, :n] - dyn[:n, n:] @ np.linalg.solve(dyn[n:, n:], dyn[n:, :n])
+    g = ghm_modulus(s, vem.g_inf, np.array([[t.alpha, t.zeta, t.omega] for t in terms]))
+    expected = (s**2 * st.mass + st.stiffness).toarray() + g * st.shear_stiffness[0].toarray()
+    assert np.max(np.abs(schur - expected)) < 1e-9 * np.max(np.abs(expected))
+    # A stiffer high-frequency modulus (more alpha) raises the first frequency.
+    f_one = acld.full_modes(acld.build_model(cfg)).first(1).frequencies_hz[0]
+    f_two = acld.full_modes(model).first(1).frequencies_hz[0]
+    assert f_two > f_one
