@@ -36,7 +36,8 @@ def _modes(args) -> int:
     reference = full_modes(model)
     extra = {}
     if args.model == "condensed":
-        condensed = condense_dissipation_coordinates(model, n_modes=args.modes,
+        condensed = condense_dissipation_coordinates(model, n_modes=args.modes, tol=args.tol,
+                                                     max_iterations=args.max_iterations,
                                                      reference=reference)
         modes = condensed.modes.first(args.modes)
         extra = {"iterations": condensed.iterations,
@@ -84,7 +85,8 @@ def _reduce(args) -> int:
 
     name, config = _load(args)
     red = reduce_model(config, n_modes=args.modes, normalisation=args.normalisation,
-                       correction=args.correction, backend=args.backend)
+                       correction=args.correction, tol=args.tol,
+                       max_iterations=args.max_iterations, backend=args.backend)
     model = red.reduced
     report = check_controllability(model)
     if args.output:
@@ -146,7 +148,8 @@ def _lqr(args) -> int:
     from .simulate import free_vibration, settling_time
 
     name, config = _load(args)
-    model = reduce_model(config, n_modes=args.modes, backend=args.backend).reduced
+    model = reduce_model(config, n_modes=args.modes, tol=args.tol,
+                         max_iterations=args.max_iterations, backend=args.backend).reduced
     require_controllable(model)
     n = model.a.shape[0]
     q = _weights(args.q, n)
@@ -236,7 +239,8 @@ def _tune(args) -> int:
     from .tune import PSOSettings, default_workers, pso, tune_casadi
 
     name, config = _load(args)
-    model = reduce_model(config, n_modes=args.modes, backend=args.backend).reduced
+    model = reduce_model(config, n_modes=args.modes, tol=args.tol,
+                         max_iterations=args.max_iterations, backend=args.backend).reduced
     problem = make_problem(model, args.objective, bounds=tuple(args.bounds),
                            initial=args.initial)
     settings = PSOSettings(particles=args.particles, iterations=args.iterations)
@@ -291,6 +295,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="acld", description="ACLD cantilever beam models.")
     sub = parser.add_subparsers(dest="command", required=True)
 
+    def reduction_args(p):
+        p.add_argument("--tol", type=float, default=5e-5,
+                       help="condensation tolerance on the retained modes (default 5e-5)")
+        p.add_argument("--max-iterations", type=int, default=300,
+                       help="condensation iterations before giving up (default 300)")
+
     def model_args(p):
         p.add_argument("config", nargs="?", help="TOML configuration file")
         p.add_argument("--paper", choices=PAPER_CONFIGS, help="use a shipped paper beam")
@@ -303,6 +313,7 @@ def build_parser() -> argparse.ArgumentParser:
     modes.add_argument("--model", choices=("full", "condensed"), default="full",
                        help="full GHM model or the dynamically condensed one")
     modes.add_argument("--json", action="store_true", help="one JSON object on stdout")
+    reduction_args(modes)
     modes.set_defaults(run=_modes)
 
     from .pipeline import CORRECTIONS
@@ -317,6 +328,7 @@ def build_parser() -> argparse.ArgumentParser:
                         help="quasi-static correction of the truncation (default none)")
     reduce.add_argument("--bode", help="write a Bode plot (full vs reduced) to this PNG")
     reduce.add_argument("--json", action="store_true")
+    reduction_args(reduce)
     reduce.set_defaults(run=_reduce)
 
     lqr = sub.add_parser("lqr", help="LQR on the reduced model and its closed-loop figures")
@@ -327,6 +339,7 @@ def build_parser() -> argparse.ArgumentParser:
     lqr.add_argument("--method", choices=("scipy", "casadi"), default="scipy")
     lqr.add_argument("--duration", type=float, default=2.0, help="simulated time (s)")
     lqr.add_argument("--json", action="store_true")
+    reduction_args(lqr)
     lqr.set_defaults(run=_lqr)
 
     from .objectives import INITIAL_CONDITIONS, OBJECTIVES
@@ -348,6 +361,7 @@ def build_parser() -> argparse.ArgumentParser:
     tune.add_argument("--workers", type=int, default=None,
                       help="processes for the PSO (default: the cores, at most 2)")
     tune.add_argument("--json", action="store_true")
+    reduction_args(tune)
     tune.set_defaults(run=_tune)
 
     rep = sub.add_parser("reproduce", help="the paper's section 5: report, results, figures")
