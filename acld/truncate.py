@@ -35,7 +35,12 @@ Quasi-static corrections (options; the paper truncates only):
     Also keep, as first-order real states, the GHM creep modes (real eigenvalues) slower
     than the highest retained oscillatory mode that contribute to the tip displacement.
     For the paper's beams one such mode (about 160 Hz) carries some 30% of the static
-    voltage-to-tip gain, which a constant ``D`` cannot follow across the band.
+    voltage-to-tip gain, which a constant ``D`` cannot follow across the band. A creep
+    state is always the mode's tip displacement (divided by ``d_ref`` under "reference").
+
+In a truncated model the displacement rows of ``B`` no longer sum to zero, so under a
+constant force the velocity output is not exactly zero (for the paper's beams under 1% of
+``omega_1`` times the deflection); with the input off, ``z1' = z2`` holds exactly.
 """
 
 from __future__ import annotations
