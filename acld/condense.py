@@ -151,13 +151,12 @@ def condense_dissipation_coordinates(model: GHMModel, n_modes: int = 4, tol: flo
 
     k_ss, k_sm, m_ss, m_sm = kb[3], kb[2], mb[3], mb[2]
     r = -np.linalg.solve(k_ss, k_sm)  # Eq. (25)
-    history = []
+    history, change = [], 0.0
     for iteration in range(max_iterations + 1):
         m_r, d_r, k_r = _reduced(r, mb), _reduced(r, db), _reduced(r, kb)
         modes = modal_analysis(m_r, d_r, k_r)
         f_err, z_err = _errors(modes, reference)
-        history.append(CondensationStep(iteration, f_err, z_err,
-                                        0.0 if iteration == 0 else change))
+        history.append(CondensationStep(iteration, f_err, z_err, change))
         if max(f_err, z_err) <= tol:
             f_r = force[:n] + r.T @ force[n:]  # Eq. (28)
             return CondensedModel(model, m_r, d_r, k_r, f_r, r, iteration, tuple(history),

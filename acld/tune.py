@@ -362,7 +362,8 @@ def tune_casadi(problem: TuningProblem, starts: np.ndarray | None = None,
             or max_evaluations < 1:
         raise ModelError(f"max_evaluations: must be a positive integer, got {max_evaluations!r}")
     lo, hi = np.log10(problem.lower), np.log10(problem.upper)
-    fixed = [] if starts is None else [np.log10(np.asarray(s, float)) for s in np.atleast_2d(starts)]
+    fixed = ([] if starts is None
+             else [np.log10(np.asarray(s, float)) for s in np.atleast_2d(starts)])
     if starts is None:
         fixed.append(np.zeros(problem.dimension).clip(lo, hi))
     objective = CasadiObjective(problem)

@@ -119,3 +119,9 @@ def test_kernel_rejects_bad_shape():
 def test_unknown_backend_is_an_error():
     with pytest.raises(kernels.ModelError, match="unknown 'fortran'"):
         kernels.get_kernels("fortran")
+
+
+@pytest.mark.skipif(not __import__("os").environ.get("CI"), reason="only CI must build the C")
+def test_c_backend_is_built_in_ci():
+    # A failed cffi build would otherwise only skip the C tests.
+    assert kernels.c_available() and kernels.default_backend() == "c"

@@ -35,10 +35,10 @@ def test_report_folder_is_complete(small_report):
 def test_report_puts_each_paper_number_next_to_ours(small_report):
     out, results = small_report
     text = (out / "report.md").read_text()
-    for s, values in TABLE2_FULL_HZ.items():
+    for values in TABLE2_FULL_HZ.values():
         for v in values:
             assert f"| {v:.2f} |" in text
-    for s, row in TABLE4.items():
+    for row in TABLE4.values():
         for v in row.values():
             assert f"{100 * v:.2f}%" in text
     for claim in results["claims"]:

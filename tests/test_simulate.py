@@ -73,12 +73,10 @@ def test_impulse_equals_its_initial_state(s2):
     a = excite(s2, None, "impulse", duration=0.05, amplitude=2e-4)
     x0 = s2.b[:, 1] * 2e-4
     np.testing.assert_allclose(a.states[0], x0)
-    later = free_like = a.states[100]
     from scipy.linalg import expm
 
-    np.testing.assert_allclose(later, expm(s2.a * a.time_s[100]) @ x0, rtol=1e-9,
+    np.testing.assert_allclose(a.states[100], expm(s2.a * a.time_s[100]) @ x0, rtol=1e-9,
                                atol=1e-12 * np.abs(x0).max())
-    del free_like
 
 
 def test_white_noise_is_seeded_and_aperiodic_is_a_sum_of_sines(s2):
@@ -90,7 +88,8 @@ def test_white_noise_is_seeded_and_aperiodic_is_a_sum_of_sines(s2):
     assert a.disturbance_n.std() == pytest.approx(0.01, rel=0.1)
     t = np.linspace(0, 1, 5)
     f = aperiodic_force(t, 10.0, 60.0, 2.0)
-    manual = 2.0 * (np.sin(2 * np.pi * 10 / np.sqrt(2) * t) + np.sin(2 * np.pi * np.sqrt(3) * 10 * t)
+    manual = 2.0 * (np.sin(2 * np.pi * 10 / np.sqrt(2) * t)
+                    + np.sin(2 * np.pi * np.sqrt(3) * 10 * t)
                     + np.sin(2 * np.pi * 60 / np.pi * t))
     np.testing.assert_allclose(f, manual)
 
