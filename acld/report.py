@@ -213,6 +213,18 @@ def _run(folder: Path, seed, settings, budget, progress, log) -> dict:
              "CasADi + L-BFGS-B": (np.arange(1, c.history.size + 1), c.history)},
             f"{s}: tuning the closed-loop objective", folder / f"tuning_{s}.png")
     res["tuning"] = tuning
+    # How much the tuned design depends on our choice of the voltage weight w_u.
+    sensitivity = {}
+    for s in ("structure1", "structure2"):
+        sensitivity[s] = []
+        for w_u in (1e-1, 1e-2, VOLTAGE_WEIGHT):
+            c = tune_casadi(make_problem(red[s].reduced, voltage_weight=w_u),
+                            max_evaluations=budget, seed=seed)
+            sensitivity[s].append({"voltage_weight": w_u, "value": c.value,
+                                   "first_mode_damping": float(c.evaluation.damping_ratios[0]),
+                                   "release_voltage_per_mm_v":
+                                       abs(c.evaluation.release_voltage_v)})
+    res["voltage_weight_sensitivity"] = sensitivity
     table3 = {}
     for s in ("structure1", "structure2"):
         ours = tuning[s]["closed_loop"]["pso"]
@@ -506,6 +518,15 @@ def render_markdown(res: dict) -> str:
                 lines.append(f"| {s} | {objective} | {tuner} | {r['value']:.6g} | "
                              f"{r['evaluations']} | {r['seconds']:.2f} | "
                              f"{r['release_voltage_v']:.1f} V |")
+    lines += ["", "How the tuned design (CasADi) depends on the voltage weight w_u of the "
+              "default objective, chosen by us (the paper gives none):", "",
+              "| structure | w_u | first-mode damping | voltage per mm of release |",
+              "|---|---|---|---|"]
+    for s, rows in res["voltage_weight_sensitivity"].items():
+        for r in rows:
+            lines.append(f"| {s} | {r['voltage_weight']:g} | "
+                         f"{100 * r['first_mode_damping']:.2f}% | "
+                         f"{r['release_voltage_per_mm_v']:.0f} V |")
     lines += ["", "![](tuning_structure1.png)", "", "Table 3 (PSO): Q1..Q8 and R.", "",
               "| structure | source | Q1 | Q2 | Q3 | Q4 | Q5 | Q6 | Q7 | Q8 | R |",
               "|---|---|---|---|---|---|---|---|---|---|---|"]
