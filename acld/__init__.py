@@ -21,7 +21,7 @@ from __future__ import annotations
 
 from .assemble import StructuralMatrices, assemble
 from .config import BeamConfig, load_config, loads_config, paper_config, parse_config
-from .errors import AcldError, ConfigError, ModelError, NumericalError
+from .errors import AcldError, ConfigError, ModelError, NumericalError, OutputError
 from .ghm import GHMModel, build_ghm
 from .mesh import Mesh, build_mesh
 from .modal import ModalResult, modal_analysis
@@ -62,7 +62,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "AcldError", "BeamConfig", "ConfigError", "GHMModel", "Mesh", "ModalResult", "ModelError",
-    "NumericalError", "StructuralMatrices", "assemble", "build_ghm", "build_mesh",
+    "NumericalError", "OutputError", "StructuralMatrices", "assemble", "build_ghm", "build_mesh",
     "build_model", "full_modes", "load_config", "loads_config", "modal_analysis",
     "paper_config", "parse_config", "Reduction", "reduce_model", "lqr", "load_model",
 ]

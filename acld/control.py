@@ -20,6 +20,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from .errors import ModelError, NumericalError
+from .modal import oscillatory_indices
 
 METHODS = ("scipy", "casadi")
 #: Relative CARE residual above which a solution is rejected.
@@ -260,11 +261,14 @@ def solve_care_casadi(a, b, q, r, start: np.ndarray | None = None) -> np.ndarray
 
 def closed_loop_modes(eigenvalues: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Frequencies (Hz) and damping ratios of the oscillatory closed-loop eigenvalues,
-    ascending in frequency."""
-    lam = np.asarray(eigenvalues)
-    osc = lam[lam.imag > 1e-9 * np.abs(lam)]
-    osc = osc[np.argsort(np.abs(osc))]
-    return np.abs(osc) / (2 * np.pi), -osc.real / np.abs(osc)
+    ascending in frequency.
+
+    Parameters
+    ----------
+    eigenvalues : array_like of complex
+    """
+    lam = np.asarray(eigenvalues)[oscillatory_indices(eigenvalues)]
+    return np.abs(lam) / (2 * np.pi), -lam.real / np.abs(lam)
 
 
 def design_lqr(model, q, r, method: str = "scipy"):

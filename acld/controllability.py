@@ -14,7 +14,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from .errors import NumericalError
-from .truncate import ReducedModel
+from .models import ReducedModel
 
 #: A mode whose input (output) norm is below this fraction of the largest is lost.
 LOSS_TOLERANCE = 1e-8

@@ -30,3 +30,8 @@ class ModelError(AcldError):
 
 class NumericalError(AcldError):
     """A numerical procedure failed; the message carries the figures that show it."""
+
+
+class OutputError(AcldError):
+    """An output file or folder cannot be written as asked (missing folder, a folder
+    where a file is expected, disk full, ...)."""

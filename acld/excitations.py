@@ -18,7 +18,7 @@ import numpy as np
 
 from .errors import ModelError
 from .simulate import Response, simulate
-from .truncate import ReducedModel
+from .models import ReducedModel
 
 EXCITATIONS = ("impulse", "aperiodic", "white_noise")
 

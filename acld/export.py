@@ -10,42 +10,15 @@ Files are written atomically: a failed write leaves no file.
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from .errors import AcldError
-from .truncate import ReducedModel
+from .files import write_atomic
+from .models import ReducedModel
 
 FORMAT_VERSION = 1
-
-
-def write_atomic(path: str | Path, write) -> Path:
-    """Call ``write(file_object)`` on a temporary file beside ``path``, then rename it.
-
-    Raises
-    ------
-    AcldError
-        If the folder does not exist or cannot be written.
-    """
-    path = Path(path)
-    folder = path.parent if str(path.parent) else Path(".")
-    if not folder.is_dir():
-        raise AcldError(f"{path}: folder {folder} does not exist")
-    try:
-        fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{path.name}.", suffix=".tmp")
-    except OSError as exc:
-        raise AcldError(f"{path}: cannot write ({exc.strerror})") from None
-    try:
-        with os.fdopen(fd, "wb") as f:
-            write(f)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
 
 
 def save_model(model: ReducedModel, path: str | Path) -> Path:
@@ -65,6 +38,7 @@ def save_model(model: ReducedModel, path: str | Path) -> Path:
         "normalisation": model.normalisation,
         "static_correction": model.static_correction,
         "voltage_scale": model.voltage_scale,
+        "reference_displacement": model.reference_displacement,
         "input_names": list(model.input_names),
         "output_names": list(model.output_names),
         "state_names": list(model.state_names),
@@ -111,13 +85,15 @@ def load_model(path: str | Path) -> ReducedModel:
     if meta.get("format_version") != FORMAT_VERSION:
         raise AcldError(f"{path}: unsupported format version {meta.get('format_version')}")
     keys = ("format_version", "normalisation", "static_correction", "voltage_scale",
-            "input_names", "output_names", "state_names")
+            "reference_displacement", "input_names", "output_names", "state_names")
     rest = {k: v for k, v in meta.items() if k not in keys}
     return ReducedModel(
         a=arrays["A"], b=arrays["B"], c=arrays["C"], d=arrays["D"],
         eigenvalues=arrays["eigenvalues"], frequencies_hz=arrays["frequencies_hz"],
         damping_ratios=arrays["damping_ratios"], state_scale=arrays["state_scale"],
-        voltage_scale=float(meta["voltage_scale"]), normalisation=meta["normalisation"],
+        voltage_scale=float(meta["voltage_scale"]),
+        reference_displacement=float(meta.get("reference_displacement", 1.0)),
+        normalisation=meta["normalisation"],
         static_correction=bool(meta["static_correction"]),
         input_names=tuple(meta["input_names"]), output_names=tuple(meta["output_names"]),
         state_names=tuple(meta["state_names"]), metadata=rest)

@@ -14,7 +14,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .export import write_atomic  # noqa: E402
+from .files import write_atomic  # noqa: E402
 
 
 def save_figure(fig, path: str | Path) -> Path:

@@ -82,14 +82,43 @@ def _dense(a) -> np.ndarray:
     return a.toarray() if hasattr(a, "toarray") else np.asarray(a, dtype=float)
 
 
-def modes_from_eigenvalues(eigenvalues: np.ndarray) -> ModalResult:
-    """Classify and sort eigenvalues of a real state matrix."""
+def oscillatory_indices(eigenvalues) -> np.ndarray:
+    """Indices of the oscillatory eigenvalues with ``Im > 0``, ascending ``|lambda|``.
+
+    An eigenvalue is real (a creep mode) when ``|Im| <= REAL_TOLERANCE |lambda|``; this
+    one rule is used by every stage that sorts modes.
+
+    Parameters
+    ----------
+    eigenvalues : array_like of complex
+    """
     lam = np.asarray(eigenvalues, dtype=complex)
-    size = np.abs(lam)
-    real = np.abs(lam.imag) <= REAL_TOLERANCE * np.maximum(size, 1e-300)
-    osc = lam[~real & (lam.imag > 0)]
-    osc = osc[np.argsort(np.abs(osc), kind="stable")]
-    creep = np.sort(-lam[real].real)
+    osc = np.flatnonzero(lam.imag > REAL_TOLERANCE * np.maximum(np.abs(lam), 1e-300))
+    return osc[np.argsort(np.abs(lam[osc]), kind="stable")]
+
+
+def real_indices(eigenvalues) -> np.ndarray:
+    """Indices of the real eigenvalues (see :func:`oscillatory_indices`), fastest decay last.
+
+    Parameters
+    ----------
+    eigenvalues : array_like of complex
+    """
+    lam = np.asarray(eigenvalues, dtype=complex)
+    real = np.flatnonzero(np.abs(lam.imag) <= REAL_TOLERANCE * np.maximum(np.abs(lam), 1e-300))
+    return real[np.argsort(-lam[real].real, kind="stable")]
+
+
+def modes_from_eigenvalues(eigenvalues: np.ndarray) -> ModalResult:
+    """Classify and sort eigenvalues of a real state matrix.
+
+    Parameters
+    ----------
+    eigenvalues : array_like of complex
+    """
+    lam = np.asarray(eigenvalues, dtype=complex)
+    osc = lam[oscillatory_indices(lam)]
+    creep = -lam[real_indices(lam)].real
     mag = np.abs(osc)
     return ModalResult(eigenvalues=osc, frequencies_hz=mag / (2 * np.pi),
                        damping_ratios=-osc.real / mag, creep_rates=creep)

@@ -30,7 +30,8 @@ import numpy as np
 import scipy.linalg as sla
 
 from .errors import ModelError
-from .truncate import REFERENCE_DISPLACEMENT_M, ReducedModel
+from .models import ReducedModel
+from .truncate import REFERENCE_DISPLACEMENT_M
 
 OBJECTIVES = ("closed_loop", "paper", "damping")
 #: Reference initial conditions: release of a static tip deflection, or a tip impulse

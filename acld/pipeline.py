@@ -13,9 +13,9 @@ from .errors import ModelError
 from .ghm import GHMModel, build_ghm
 from .mesh import build_mesh
 from .modal import ModalResult, modal_analysis
-from .statespace import StateSpaceModel, condensed_state_space, full_state_space
-from .truncate import (REFERENCE_DISPLACEMENT_M, REFERENCE_VOLTAGE_V, ReducedModel,
-                       modal_truncation)
+from .models import ReducedModel, StateSpaceModel
+from .statespace import condensed_state_space, full_state_space
+from .truncate import REFERENCE_DISPLACEMENT_M, REFERENCE_VOLTAGE_V, modal_truncation
 
 CORRECTIONS = ("none", "static", "creep")
 

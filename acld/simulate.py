@@ -14,7 +14,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from .errors import ModelError
-from .truncate import ReducedModel
+from .models import ReducedModel
 
 #: Settling band: the response stays within this fraction of its peak from then on.
 SETTLING_BAND = 0.02

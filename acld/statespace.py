@@ -7,47 +7,13 @@ default transverse at the tip). Outputs: tip displacement (m), tip velocity (m/s
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import scipy.linalg as sla
 
 from .condense import CondensedModel
 from .errors import ModelError
 from .ghm import GHMModel
-
-OUTPUT_NAMES = ("tip displacement (m)", "tip velocity (m/s)")
-
-
-@dataclass(frozen=True)
-class StateSpaceModel:
-    """``Y' = A Y + B u``, ``z = C Y + D u``.
-
-    Attributes
-    ----------
-    a, b, c, d : numpy.ndarray
-    input_names, output_names : tuple of str
-    """
-
-    a: np.ndarray
-    b: np.ndarray
-    c: np.ndarray
-    d: np.ndarray
-    input_names: tuple
-    output_names: tuple = OUTPUT_NAMES
-
-    @property
-    def n_states(self) -> int:
-        return self.a.shape[0]
-
-    def dc_gain(self) -> np.ndarray:
-        """``D - C A^-1 B`` (outputs x inputs)."""
-        return self.d - self.c @ np.linalg.solve(self.a, self.b)
-
-
-def _input_names(n_patches: int) -> tuple:
-    return tuple(f"voltage patch {p} (V)" for p in range(n_patches)) + ("tip force (N)",)
-
+from .models import StateSpaceModel, input_names
 
 def second_order_state_space(mass, damping, stiffness, forces: np.ndarray, output_dof: int,
                              input_names: tuple) -> StateSpaceModel:
@@ -130,7 +96,7 @@ def _tip_state_space(model, mesh, n_physical: int, disturbance_dof) -> StateSpac
     dof = mesh.tip_dof if disturbance_dof is None else disturbance_dof
     forces = _forces(model.piezo_force, n_physical, dof)
     return second_order_state_space(model.mass, model.damping, model.stiffness, forces,
-                                    mesh.tip_dof, _input_names(model.piezo_force.shape[1]))
+                                    mesh.tip_dof, input_names(model.piezo_force.shape[1]))
 
 
 def frequency_response(a, b, c, d, frequencies_hz) -> np.ndarray:

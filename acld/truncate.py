@@ -45,14 +45,12 @@ constant force the velocity output is not exactly zero (for the paper's beams un
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import numpy as np
 import scipy.linalg as sla
 
 from .errors import ModelError, NumericalError
-from .modal import REAL_TOLERANCE
-from .statespace import StateSpaceModel
+from .modal import REAL_TOLERANCE, oscillatory_indices
+from .models import ReducedModel, StateSpaceModel
 
 NORMALISATIONS = ("reference", "unit")
 #: Reference tip displacement (m) and voltage (V) of the "reference" normalisation.
@@ -60,76 +58,11 @@ REFERENCE_DISPLACEMENT_M = 1e-3
 REFERENCE_VOLTAGE_V = 100.0
 
 
-@dataclass(frozen=True)
-class ReducedModel:
-    """A truncated modal model ``x' = A x + B u``, ``z = C x + D u``.
-
-    Attributes
-    ----------
-    a, c, d : numpy.ndarray
-        In the documented (scaled) modal states; outputs in m and m/s.
-    b : numpy.ndarray
-        Per physical input: volt of each patch, then newton of the disturbance.
-    eigenvalues : numpy.ndarray of complex
-        Retained eigenvalues (``Im > 0``), ascending ``|lambda|``.
-    frequencies_hz, damping_ratios : numpy.ndarray
-    state_scale : numpy.ndarray
-        Physical value of one unit of each state (m for ``z1``, m/s for ``z2``).
-    voltage_scale : float
-        Volts per unit of the voltage that ``R`` weighs (``V_ref``; 1 when unscaled).
-    normalisation : str
-    static_correction : bool
-        Whether ``D`` carries the residual flexibility of the truncated modes.
-    input_names, output_names, state_names : tuple of str
-    """
-
-    a: np.ndarray
-    b: np.ndarray
-    c: np.ndarray
-    d: np.ndarray
-    eigenvalues: np.ndarray
-    frequencies_hz: np.ndarray
-    damping_ratios: np.ndarray
-    state_scale: np.ndarray
-    voltage_scale: float
-    normalisation: str
-    static_correction: bool
-    input_names: tuple
-    output_names: tuple
-    state_names: tuple
-    metadata: dict = field(default_factory=dict, compare=False)
-
-    @property
-    def n_modes(self) -> int:
-        return self.eigenvalues.size
-
-    @property
-    def n_voltages(self) -> int:
-        return self.b.shape[1] - 1
-
-    def control_input_matrix(self) -> np.ndarray:
-        """``B`` of the voltages in units of ``voltage_scale`` (what ``R`` weighs)."""
-        return self.b[:, :self.n_voltages] * self.voltage_scale
-
-    def to_statespace(self):
-        """This model as a ``scipy.signal.StateSpace`` (inputs in V and N)."""
-        from scipy.signal import StateSpace
-
-        return StateSpace(self.a, self.b, self.c, self.d)
-
-
 def _state_names(k: int) -> tuple:
     names = []
     for mode in range(1, k + 1):
         names += [f"mode {mode} displacement", f"mode {mode} velocity"]
     return tuple(names)
-
-
-def oscillatory_modes(eigenvalues: np.ndarray) -> np.ndarray:
-    """Indices of eigenvalues with ``Im > 0`` (not real), ascending ``|lambda|``."""
-    lam = np.asarray(eigenvalues)
-    osc = np.flatnonzero((lam.imag > REAL_TOLERANCE * np.abs(lam)))
-    return osc[np.argsort(np.abs(lam[osc]), kind="stable")]
 
 
 def modal_truncation(model: StateSpaceModel, n_modes: int = 4,
@@ -183,7 +116,7 @@ def modal_truncation(model: StateSpaceModel, n_modes: int = 4,
         if not value > 0:
             raise ModelError(f"{name}: must be positive, got {value!r}")
     lam, vectors = sla.eig(model.a)
-    osc = oscillatory_modes(lam)
+    osc = oscillatory_indices(lam)
     if n_modes > osc.size:
         raise ModelError(f"modes: {n_modes} requested but the model has only {osc.size} "
                          f"oscillatory modes")
@@ -251,7 +184,9 @@ def modal_truncation(model: StateSpaceModel, n_modes: int = 4,
         normalisation=normalisation, static_correction=bool(static_correction),
         input_names=tuple(model.input_names), output_names=tuple(model.output_names),
         state_names=_state_names(n_modes) + tuple(f"creep {lam[i].real:.4g}/s displacement"
-                                                  for i in creep))
+                                                  for i in creep),
+        reference_displacement=(reference_displacement if normalisation == "reference"
+                                else 1.0))
 
 
 def _slow_creep_modes(model, lam, vectors, left, cutoff) -> np.ndarray:

@@ -38,7 +38,7 @@ def test_failed_write_leaves_no_partial_file(tmp_path, monkeypatch):
         raise OSError("disk full")
 
     monkeypatch.setattr(np, "savez", boom)
-    with pytest.raises(OSError):
+    with pytest.raises(acld.OutputError, match="disk full"):
         save_model(red, tmp_path / "m.npz")
     assert list(tmp_path.iterdir()) == []
 

@@ -8,7 +8,8 @@ import pytest
 import acld
 from acld.condense import condense_dissipation_coordinates
 from acld.controllability import check_controllability, require_controllable
-from acld.statespace import (StateSpaceModel, condensed_state_space, frequency_response,
+from acld.models import StateSpaceModel
+from acld.statespace import (condensed_state_space, frequency_response,
                              full_state_space)
 from acld.truncate import REFERENCE_DISPLACEMENT_M, modal_truncation
 

@@ -1,0 +1,142 @@
+"""The model types passed between the reduce, control, simulate and export stages.
+
+Both are linear time-invariant systems ``x' = A x + B u``, ``y = C x + D u`` whose inputs
+have named roles: first one voltage per patch (V), then one disturbance force (N, by
+default transverse at the tip); outputs are the tip displacement (m), then the tip
+velocity (m/s). Code that needs a role asks for it by name (:attr:`voltage_columns`,
+:attr:`disturbance_column`, :data:`TIP_DISPLACEMENT`) instead of a column number.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+OUTPUT_NAMES = ("tip displacement (m)", "tip velocity (m/s)")
+#: Row of ``C`` (and ``D``) of each output.
+TIP_DISPLACEMENT, TIP_VELOCITY = 0, 1
+
+
+def input_names(n_voltages: int) -> tuple:
+    """Names of the inputs of a model with ``n_voltages`` patches.
+
+    Parameters
+    ----------
+    n_voltages : int
+    """
+    return tuple(f"voltage patch {p} (V)" for p in range(n_voltages)) + ("tip force (N)",)
+
+
+class _InputRoles:
+    """Input roles shared by both model types: voltages first, the disturbance last."""
+
+    b: np.ndarray
+
+    @property
+    def n_voltages(self) -> int:
+        """Number of voltage inputs (one per patch)."""
+        return self.b.shape[1] - 1
+
+    @property
+    def voltage_columns(self) -> slice:
+        """Columns of ``B`` and ``D`` that are patch voltages (V)."""
+        return slice(0, self.n_voltages)
+
+    @property
+    def disturbance_column(self) -> int:
+        """Column of ``B`` and ``D`` that is the disturbance force (N)."""
+        return self.b.shape[1] - 1
+
+
+@dataclass(frozen=True)
+class StateSpaceModel(_InputRoles):
+    """``Y' = A Y + B u``, ``z = C Y + D u`` in physical (or GHM) coordinates.
+
+    Attributes
+    ----------
+    a, b, c, d : numpy.ndarray
+    input_names, output_names : tuple of str
+    """
+
+    a: np.ndarray
+    b: np.ndarray
+    c: np.ndarray
+    d: np.ndarray
+    input_names: tuple
+    output_names: tuple = OUTPUT_NAMES
+
+    @property
+    def n_states(self) -> int:
+        return self.a.shape[0]
+
+    def dc_gain(self) -> np.ndarray:
+        """``D - C A^-1 B`` (outputs x inputs)."""
+        return self.d - self.c @ np.linalg.solve(self.a, self.b)
+
+
+@dataclass(frozen=True)
+class ReducedModel(_InputRoles):
+    """A truncated modal model ``x' = A x + B u``, ``z = C x + D u``.
+
+    Attributes
+    ----------
+    a, c, d : numpy.ndarray
+        In the documented (scaled) modal states; outputs in m and m/s.
+    b : numpy.ndarray
+        Per physical input: volt of each patch, then newton of the disturbance.
+    eigenvalues : numpy.ndarray of complex
+        Retained eigenvalues (``Im > 0``), ascending ``|lambda|``.
+    frequencies_hz, damping_ratios : numpy.ndarray
+    state_scale : numpy.ndarray
+        Physical value of one unit of each state (m for ``z1``, m/s for ``z2``).
+    voltage_scale : float
+        Volts per unit of the voltage that ``R`` weighs (``V_ref``; 1 when unscaled).
+    normalisation : str
+    static_correction : bool
+        Whether ``D`` carries the residual flexibility of the truncated modes.
+    input_names, output_names, state_names : tuple of str
+    reference_displacement : float
+        ``d_ref`` (m) the states were scaled by (1 when unscaled).
+    metadata : dict
+        How the model was made (configuration, method, errors against the full model).
+    """
+
+    a: np.ndarray
+    b: np.ndarray
+    c: np.ndarray
+    d: np.ndarray
+    eigenvalues: np.ndarray
+    frequencies_hz: np.ndarray
+    damping_ratios: np.ndarray
+    state_scale: np.ndarray
+    voltage_scale: float
+    normalisation: str
+    static_correction: bool
+    input_names: tuple
+    output_names: tuple
+    state_names: tuple
+    reference_displacement: float = 1.0
+    metadata: dict = field(default_factory=dict, compare=False)
+
+    @property
+    def n_modes(self) -> int:
+        return self.eigenvalues.size
+
+    @property
+    def n_states(self) -> int:
+        return self.a.shape[0]
+
+    def control_input_matrix(self) -> np.ndarray:
+        """``B`` of the voltages in units of ``voltage_scale`` (what ``R`` weighs)."""
+        return self.b[:, self.voltage_columns] * self.voltage_scale
+
+    def disturbance_input(self) -> np.ndarray:
+        """``B`` of the disturbance force (N), shape ``(n_states,)``."""
+        return self.b[:, self.disturbance_column]
+
+    def to_statespace(self):
+        """This model as a ``scipy.signal.StateSpace`` (inputs in V and N)."""
+        from scipy.signal import StateSpace
+
+        return StateSpace(self.a, self.b, self.c, self.d)
