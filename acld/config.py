@@ -3,12 +3,15 @@
 Schema::
 
     [beam]      length, width, thickness, youngs_modulus, density
-    [mesh]      elements
+    [mesh]      elements (least number of elements; nodes are added at patch edges),
+                max_element_length (optional, m)
     [[patches]] start, length
       [patches.viscoelastic] thickness, density, g_inf, ghm = [{alpha, zeta, omega}, ...]
                              width (optional, default: beam width)
       [patches.piezo]        thickness, youngs_modulus, density, d31
                              width (optional, default: beam width)
+                             max_voltage (optional, V; default: DEFAULT_MAX_FIELD_V_PER_M
+                             times the thickness)
 
 Every rule broken raises :class:`acld.errors.ConfigError` naming the dotted key.
 """
@@ -25,6 +28,10 @@ from typing import Any
 from .errors import ConfigError
 
 PAPER_CONFIGS = ("bare", "structure1", "structure2", "structure3")
+#: Default actuator rating as an electric field (V/m) across the piezo thickness: 0.5 kV/mm,
+#: about half the coercive field of soft PZT (~1 kV/mm), a common bipolar drive limit. An
+#: assumption of ours, not a figure of the paper; set ``max_voltage`` for a real actuator.
+DEFAULT_MAX_FIELD_V_PER_M = 5.0e5
 
 
 @dataclass(frozen=True)
@@ -50,13 +57,22 @@ class ViscoelasticLayer:
 @dataclass(frozen=True)
 class PiezoLayer:
     """Piezo constraining layer: thickness (m), Young's modulus (Pa), density (kg/m^3),
-    width (m), d31 (m/V)."""
+    width (m), d31 (m/V), and the actuator's voltage rating ``max_voltage`` (V, ``None``:
+    the default field times the thickness, see :attr:`voltage_rating_v`)."""
 
     thickness: float
     youngs_modulus: float
     density: float
     width: float
     d31: float
+    max_voltage: float | None = None
+
+    @property
+    def voltage_rating_v(self) -> float:
+        """The largest voltage the actuator may be driven with (V)."""
+        if self.max_voltage is not None:
+            return self.max_voltage
+        return DEFAULT_MAX_FIELD_V_PER_M * self.thickness
 
 
 @dataclass(frozen=True)
@@ -86,12 +102,17 @@ class BaseBeam:
 
 @dataclass(frozen=True)
 class BeamConfig:
-    """A whole validated model configuration."""
+    """A whole validated model configuration.
+
+    ``elements`` is the least number of elements; ``max_element_length`` (m, optional)
+    caps the element length (see :func:`acld.mesh.element_edges`).
+    """
 
     beam: BaseBeam
     elements: int
     patches: tuple[Patch, ...]
     source: str = "<dict>"
+    max_element_length: float | None = None
 
 
 def _table(data: Any, key: str) -> dict:
@@ -162,14 +183,16 @@ def _patch(data: Any, index: int, beam: BaseBeam) -> Patch:
                             g_inf=_number(v, vk, "g_inf"), ghm=_ghm(v, vk))
     pk = f"{key}.piezo"
     p = _table(data["piezo"], pk)
-    _known(p, pk, {"thickness", "youngs_modulus", "density", "width", "d31"})
+    _known(p, pk, {"thickness", "youngs_modulus", "density", "width", "d31", "max_voltage"})
     d31 = _number(p, pk, "d31", positive=False)
     if d31 == 0:
         raise ConfigError(f"{pk}.d31", "must be non-zero (m/V)")
     piezo = PiezoLayer(thickness=_number(p, pk, "thickness"),
                        youngs_modulus=_number(p, pk, "youngs_modulus"),
                        density=_number(p, pk, "density"),
-                       width=_number(p, pk, "width", default=beam.width), d31=d31)
+                       width=_number(p, pk, "width", default=beam.width), d31=d31,
+                       max_voltage=(_number(p, pk, "max_voltage") if "max_voltage" in p
+                                    else None))
     patch = Patch(start=start, length=length, viscoelastic=vem, piezo=piezo)
     tol = 1e-9 * beam.length
     if patch.end > beam.length + tol:
@@ -206,12 +229,14 @@ def parse_config(data: Any, source: str = "<dict>") -> BeamConfig:
     beam = BaseBeam(*(_number(b, "beam", n) for n in
                       ("length", "width", "thickness", "youngs_modulus", "density")))
     mesh = _table(data.get("mesh", {"elements": 8}), "mesh")
-    _known(mesh, "mesh", {"elements"})
+    _known(mesh, "mesh", {"elements", "max_element_length"})
     elements = mesh.get("elements", 8)
     if isinstance(elements, bool) or not isinstance(elements, int):
         raise ConfigError("mesh.elements", f"must be an integer, got {elements!r}")
     if elements < 1:
         raise ConfigError("mesh.elements", f"must be >= 1 (got {elements})")
+    max_length = (_number(mesh, "mesh", "max_element_length")
+                  if "max_element_length" in mesh else None)
     raw = data.get("patches", [])
     if not isinstance(raw, list):
         raise ConfigError("patches", "must be an array of tables ([[patches]])")
@@ -222,7 +247,8 @@ def parse_config(data: Any, source: str = "<dict>") -> BeamConfig:
             raise ConfigError(f"patches[{b_}]",
                               f"overlaps patches[{a}] ({patches[a].start:g}-{patches[a].end:g}"
                               f" m and {patches[b_].start:g}-{patches[b_].end:g} m)")
-    return BeamConfig(beam=beam, elements=elements, patches=patches, source=source)
+    return BeamConfig(beam=beam, elements=elements, patches=patches, source=source,
+                      max_element_length=max_length)
 
 
 def load_config(path: str | Path) -> BeamConfig:

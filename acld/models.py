@@ -98,6 +98,11 @@ class ReducedModel(_InputRoles):
     input_names, output_names, state_names : tuple of str
     reference_displacement : float
         ``d_ref`` (m) the states were scaled by (1 when unscaled).
+    voltage_ratings_v : tuple of float
+        Each patch's actuator rating (V), in voltage-input order; empty if unknown.
+    modal_filter : numpy.ndarray or None
+        ``(n_states, n_source)``: the reduced states from the state ``Y = [X'; X]`` of
+        the model it was truncated from (``Reduction.state_space``); not exported.
     metadata : dict
         How the model was made (configuration, method, errors against the full model).
     """
@@ -117,6 +122,8 @@ class ReducedModel(_InputRoles):
     output_names: tuple
     state_names: tuple
     reference_displacement: float = 1.0
+    voltage_ratings_v: tuple = ()
+    modal_filter: np.ndarray | None = field(default=None, compare=False, repr=False)
     metadata: dict = field(default_factory=dict, compare=False)
 
     @property

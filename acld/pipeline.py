@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -117,7 +118,9 @@ def reduce_model(config: BeamConfig, n_modes: int = 4, normalisation: str = "ref
                        "frequencies_hz": modes.frequencies_hz[:n_modes].tolist(),
                        "damping_ratios": modes.damping_ratios[:n_modes].tolist()},
     }
-    reduced = ReducedModel(**{**reduced.__dict__, "metadata": meta})
+    reduced = dataclasses.replace(
+        reduced, metadata=meta,
+        voltage_ratings_v=tuple(p.piezo.voltage_rating_v for p in config.patches))
     return Reduction(full, modes, condensed, ss, reduced)
 
 

@@ -134,6 +134,7 @@ def modal_truncation(model: StateSpaceModel, n_modes: int = 4,
     a = np.zeros((size, size))
     b = np.zeros((size, n_in))
     c = np.zeros((model.c.shape[0], size))
+    modal_filter = np.zeros((size, model.a.shape[0]))
     scale = np.ones(size)
     for j, index in enumerate(keep):
         mu = lam[index]
@@ -156,6 +157,8 @@ def modal_truncation(model: StateSpaceModel, n_modes: int = 4,
         a[2 * j:2 * j + 2, 2 * j:2 * j + 2] = [[0.0, 1.0], [-abs(mu) ** 2, 2 * sigma]]
         b[2 * j] = row.imag / omega
         b[2 * j + 1] = row.real + sigma / omega * row.imag
+        modal_filter[2 * j] = psi.imag / omega
+        modal_filter[2 * j + 1] = psi.real + sigma / omega * psi.imag
         c[:, 2 * j] = 2 * (-sigma * col.real - omega * col.imag)
         c[:, 2 * j + 1] = 2 * col.real
     for j, index in enumerate(creep, start=2 * n_modes):
@@ -164,12 +167,14 @@ def modal_truncation(model: StateSpaceModel, n_modes: int = 4,
         factor = 1.0 / tip  # the state is the mode's tip displacement (m)
         a[j, j] = lam[index].real
         b[j] = (psi / factor) @ model.b
+        modal_filter[j] = psi / factor
         c[:, j] = model.c @ (phi * factor)
         if normalisation == "reference":
             scale[j] = reference_displacement
     # Scaled states x_hat = S^-1 z: A_hat = S^-1 A S, B_hat = S^-1 B, C_hat = C S.
     a = a * scale[None, :] / scale[:, None]
     b = b / scale[:, None]
+    modal_filter = modal_filter / scale[:, None]
     c = c * scale[None, :]
     d = np.array(model.d, dtype=float, copy=True)
     if static_correction:
@@ -186,7 +191,8 @@ def modal_truncation(model: StateSpaceModel, n_modes: int = 4,
         state_names=_state_names(n_modes) + tuple(f"creep {lam[i].real:.4g}/s displacement"
                                                   for i in creep),
         reference_displacement=(reference_displacement if normalisation == "reference"
-                                else 1.0))
+                                else 1.0),
+        modal_filter=modal_filter)
 
 
 def _slow_creep_modes(model, lam, vectors, left, cutoff) -> np.ndarray:
