@@ -32,6 +32,15 @@ class StructuralMatrices:
         multiplies it.
     piezo_force : numpy.ndarray, shape (n_dofs, n_patches)
         ``F-bar_c`` per volt of each patch's piezo (N/V).
+    shear_strain : tuple of scipy.sparse.csr_matrix
+        ``S`` of each patch, ``(2 n_el + 1) x n_dofs``: the shear strain at the patch's
+        nodes and element midpoints (continuous, so shared nodes appear once).
+    shear_gram : tuple of scipy.sparse.csr_matrix
+        ``G`` of each patch (positive definite, banded): ``K_v = S^T G S``.
+    viscoelastic : tuple of ViscoelasticLayer
+        Each patch's VEM material, in patch order.
+    tip_dof : int
+        Global DOF of the tip's transverse displacement.
     """
 
     mesh: Mesh
@@ -39,6 +48,10 @@ class StructuralMatrices:
     stiffness: sps.csr_matrix
     shear_stiffness: tuple
     piezo_force: np.ndarray
+    shear_strain: tuple
+    shear_gram: tuple
+    viscoelastic: tuple
+    tip_dof: int
 
     @property
     def n_dofs(self) -> int:
@@ -107,8 +120,43 @@ def assemble(mesh: Mesh, backend: str | None = None) -> StructuralMatrices:
     cols = np.repeat(owner, 8)
     keep = rows >= 0
     np.add.at(piezo, (rows[keep], cols[keep]), force.ravel()[keep])
+    strain, gram = _shear_factors(mesh, kern, owner, n)
     return StructuralMatrices(mesh=mesh, mass=mass, stiffness=stiffness,
-                              shear_stiffness=shear_by_patch, piezo_force=piezo)
+                              shear_stiffness=shear_by_patch, piezo_force=piezo,
+                              shear_strain=strain, shear_gram=gram,
+                              viscoelastic=tuple(p.viscoelastic for p in mesh.config.patches),
+                              tip_dof=mesh.tip_dof)
+
+
+def _shear_factors(mesh: Mesh, kern, owner: np.ndarray, n: int) -> tuple[tuple, tuple]:
+    """Per patch, ``S`` and ``G`` with ``K_v = S^T G S`` (generated 3x8 and 3x3 blocks).
+
+    The strain samples of a patch are numbered along it: element ``k`` (in order) has its
+    left node at ``2k``, its midpoint at ``2k + 1`` and its right node at ``2k + 2``. The
+    strain is continuous inside a patch, so a shared node's row is taken from one element
+    (the left one) and its Gram entries are summed.
+    """
+    s_all = kern.treated_shear_strain(mesh.treated_params)
+    g_all = kern.treated_shear_gram(mesh.treated_params)
+    strains, grams = [], []
+    for p in range(len(mesh.config.patches)):
+        local = np.flatnonzero(owner == p)
+        local = local[np.argsort(mesh.treated_elements[local])]
+        n_el = local.size
+        dofs = mesh.treated_dofs[local]
+        samples = 2 * np.arange(n_el)[:, None] + np.arange(3)[None, :]
+        take = np.ones((n_el, 3), dtype=bool)
+        take[:-1, 2] = False  # right node = next element's left node
+        rows = np.broadcast_to(samples[:, :, None], (n_el, 3, 8))[take]
+        cols = np.broadcast_to(dofs[:, None, :], (n_el, 3, 8))[take]
+        vals = s_all[local][take]
+        keep = cols >= 0
+        strain = sps.csr_matrix((vals[keep], (rows[keep], cols[keep])),
+                                shape=(2 * n_el + 1, n))
+        gram = _Scatter(samples, 2 * n_el + 1)(g_all[local])
+        strains.append(strain)
+        grams.append(gram)
+    return tuple(strains), tuple(grams)
 
 
 def _pad_beam(beam_dofs: np.ndarray) -> np.ndarray:

@@ -70,6 +70,11 @@ class CondensedModel:
     reference: ModalResult = field(repr=False)
 
     @property
+    def tip_dof(self) -> int:
+        """The tip's transverse DOF (the masters keep the physical numbering)."""
+        return self.ghm.tip_dof
+
+    @property
     def frequency_error(self) -> float:
         """Largest relative frequency error of the retained modes against the full model."""
         return self.history[-1].frequency_error

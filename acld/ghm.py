@@ -1,15 +1,26 @@
 """Stage: GHM. :class:`~acld.assemble.StructuralMatrices` -> :class:`GHMModel` (Eqs. 21-22).
 
-Each patch's shear stiffness ``K_v = R_v Lambda_v R_v^T`` keeps only its positive
-eigenvalues (NOTES.md: ``K_v`` is rank-deficient), so each GHM term of a patch adds
-``rank(K_v)`` dissipation coordinates. With ``Lambda = G_inf Lambda_v`` and
-``R = R_v Lambda`` the augmented matrices are, per patch and term ``k``::
+The paper writes each patch's shear stiffness as ``K_v = R_v Lambda_v R_v^T`` (its
+positive spectrum) and adds, per GHM term ``k``, the dissipation coordinates
+``z_k = R_v^T z~_k`` with blocks ``alpha_k/omega_k^2 Lambda``, ``2 alpha_k zeta_k/omega_k
+Lambda``, ``alpha_k Lambda`` and coupling ``-alpha_k R_v Lambda`` (``Lambda = G_inf
+Lambda_v``). That needs a dense eigen-decomposition of ``K_v`` and gives a dense coupling.
 
-    M = diag(M-bar, alpha_k/omega_k^2 Lambda, ...)
-    D = diag(0, 2 alpha_k zeta_k/omega_k Lambda, ...)
-    K = [[K_e + G_inf (1 + sum alpha_k) K_v, -alpha_k R], [-alpha_k R^T, alpha_k Lambda]]
+We use the exact sparse factor of the same matrix instead: ``K_v = S^T G S`` with ``S``
+the shear strain at the patch's nodes and element midpoints and ``G`` the (banded,
+positive definite) Gram matrix of the quadratic strain basis (``codegen.verify``: "shear
+factorisation"). Per term the dissipation coordinates are the filtered strain samples
+``z_k = omega_k^2 / (s^2 + 2 zeta_k omega_k s + omega_k^2) S x`` and the blocks are::
 
-The block factors come from the generated ``ghm_term_coefficients`` kernel.
+    M_zz = alpha_k / omega_k^2 G_inf G      D_zz = 2 alpha_k zeta_k / omega_k G_inf G
+    K_zz = alpha_k G_inf G                  K_xz = -alpha_k G_inf S^T G
+    K_xx = K_e + G_inf (1 + sum alpha_k) K_v
+
+Eliminating ``z`` gives ``s^2 M + K_e + G*(s) K_v`` exactly as Eq. (19) (tested), and the
+span of the coordinates is that of ``R_v`` whenever ``S`` has full row rank (it has
+``2 n_el + 1 = rank(K_v)`` rows), so every physical result equals the paper's
+formulation; only the basis of the dissipation coordinates differs. The block factors
+come from the generated ``ghm_term_coefficients`` kernel.
 """
 
 from __future__ import annotations
@@ -21,10 +32,6 @@ import scipy.sparse as sps
 
 from .assemble import StructuralMatrices
 from .kernels import get_kernels
-
-#: Eigenvalues of K_v below this fraction of the largest are its null space.
-RANK_TOLERANCE = 1e-10
-
 
 @dataclass(frozen=True)
 class GHMModel:
@@ -40,7 +47,10 @@ class GHMModel:
         ``F_c`` per volt of each patch (zero on dissipation coordinates).
     n_physical : int
     dissipation_ranks : tuple of int
-        ``rank(K_v)`` of each patch (coordinates added per GHM term).
+        ``rank(K_v) = 2 n_el + 1`` of each patch (coordinates added per GHM term).
+    tip_dof : int
+        Global DOF of the tip's transverse displacement (the outputs' and the default
+        disturbance's DOF).
     """
 
     structure: StructuralMatrices
@@ -50,6 +60,7 @@ class GHMModel:
     piezo_force: np.ndarray
     n_physical: int
     dissipation_ranks: tuple
+    tip_dof: int
 
     @property
     def n_total(self) -> int:
@@ -66,35 +77,8 @@ class GHMModel:
         return f
 
 
-def positive_spectrum(k_v: sps.spmatrix) -> tuple[np.ndarray, np.ndarray]:
-    """Positive eigenpairs of a PSD sparse matrix, from the rows it touches only.
-
-    Parameters
-    ----------
-    k_v : scipy.sparse matrix
-        A patch's assembled shear stiffness.
-
-    Returns
-    -------
-    lambda_v : numpy.ndarray, shape (r,)
-    r_v : numpy.ndarray, shape (n, r)
-        Orthonormal columns.
-    """
-    k_v = sps.csr_matrix(k_v)
-    touched = np.flatnonzero(np.diff(k_v.indptr) > 0)
-    n = k_v.shape[0]
-    if touched.size == 0:
-        return np.zeros(0), np.zeros((n, 0))
-    block = k_v[touched][:, touched].toarray()
-    values, vectors = np.linalg.eigh(0.5 * (block + block.T))
-    keep = values > RANK_TOLERANCE * values.max()
-    r_v = np.zeros((n, int(keep.sum())))
-    r_v[touched] = vectors[:, keep]
-    return values[keep], r_v
-
-
 def build_ghm(structure: StructuralMatrices, backend: str | None = None) -> GHMModel:
-    """Augment the structural model with GHM dissipation coordinates.
+    """Augment the structural model with GHM dissipation coordinates (all sparse).
 
     Parameters
     ----------
@@ -109,26 +93,28 @@ def build_ghm(structure: StructuralMatrices, backend: str | None = None) -> GHMM
     kern = get_kernels(backend)
     n = structure.n_dofs
     stiffness = structure.stiffness.tocsr(copy=True)
-    m_blocks, d_blocks, k_diag, couplings, ranks = [], [], [], [], []
-    for patch, k_v in zip(structure.mesh.config.patches, structure.shear_stiffness):
-        terms = np.array([[t.alpha, t.zeta, t.omega] for t in patch.viscoelastic.ghm])
+    m_blocks, d_blocks, k_blocks, couplings, ranks = [], [], [], [], []
+    for vem, k_v, strain, gram in zip(structure.viscoelastic, structure.shear_stiffness,
+                                      structure.shear_strain, structure.shear_gram):
+        terms = np.array([[t.alpha, t.zeta, t.omega] for t in vem.ghm])
         coefficients = kern.ghm_term_coefficients(terms)  # mass, damping, stiffness factors
-        g_inf = patch.viscoelastic.g_inf
-        stiffness = stiffness + g_inf * (1.0 + terms[:, 0].sum()) * k_v
-        lambda_v, r_v = positive_spectrum(k_v)
-        lam = g_inf * lambda_v
-        ranks.append(lam.size)
+        stiffness = stiffness + vem.g_inf * (1.0 + terms[:, 0].sum()) * k_v
+        g = vem.g_inf * gram
+        coupling = (strain.T @ g).tocsr()  # S^T G_inf G, n x (2 n_el + 1)
+        ranks.append(gram.shape[0])
         for c_m, c_d, c_k in coefficients:
-            m_blocks.append(c_m * lam)
-            d_blocks.append(c_d * lam)
-            k_diag.append(c_k * lam)
-            couplings.append(-c_k * r_v * lam)  # -alpha_k R, R = R_v Lambda
+            m_blocks.append(c_m * g)
+            d_blocks.append(c_d * g)
+            k_blocks.append(c_k * g)
+            couplings.append(-c_k * coupling)
     if m_blocks:
-        coupling = sps.csr_matrix(np.hstack(couplings))
-        dissipation_k = sps.diags(np.concatenate(k_diag))
-        mass = sps.block_diag([structure.mass, sps.diags(np.concatenate(m_blocks))])
-        damping = sps.block_diag([sps.csr_matrix((n, n)), sps.diags(np.concatenate(d_blocks))])
-        full_k = sps.bmat([[stiffness, coupling], [coupling.T, dissipation_k]])
+        n_z = sum(b.shape[0] for b in m_blocks)
+        mass = sps.block_diag([structure.mass, *m_blocks], format="csr")
+        damping = sps.block_diag([sps.csr_matrix((n, n)), *d_blocks], format="csr")
+        coupling = sps.hstack(couplings, format="csr")
+        full_k = sps.bmat([[stiffness, coupling],
+                           [coupling.T, sps.block_diag(k_blocks)]], format="csr")
+        assert full_k.shape == (n + n_z, n + n_z)
     else:
         mass, damping, full_k = structure.mass, sps.csr_matrix((n, n)), stiffness
     n_total = mass.shape[0]
@@ -136,4 +122,5 @@ def build_ghm(structure: StructuralMatrices, backend: str | None = None) -> GHMM
     force[:n] = structure.piezo_force
     return GHMModel(structure=structure, mass=sps.csr_matrix(mass),
                     damping=sps.csr_matrix(damping), stiffness=sps.csr_matrix(full_k),
-                    piezo_force=force, n_physical=n, dissipation_ranks=tuple(ranks))
+                    piezo_force=force, n_physical=n, dissipation_ranks=tuple(ranks),
+                    tip_dof=structure.tip_dof)

@@ -16,7 +16,10 @@ from .errors import ConfigError
 
 #: Names of the per-node DOF slots, in the column order of :attr:`Mesh.node_dofs`.
 NODE_DOF_NAMES = ("w", "theta", "u_b", "u_p")
-_EDGE_TOLERANCE = 1e-6
+#: Edges closer than this fraction of an element are one node; a shorter patch is an error.
+MIN_SEGMENT_FRACTION = 1e-3
+#: Meshes beyond this many elements are refused before anything is allocated.
+MAX_ELEMENTS = 200_000
 
 
 @dataclass(frozen=True)
@@ -79,30 +82,73 @@ class Mesh:
         return labels
 
 
-def _fitting_counts(config: BeamConfig, patch_index: int, limit: int = 5) -> list[int]:
-    """Element counts whose nodes fall on both edges of a patch."""
-    patch, length = config.patches[patch_index], config.beam.length
-    counts = np.arange(1, 100_001)
-    edges = np.outer(counts, [patch.start, patch.end]) / length
-    fits = np.all(np.abs(edges - np.round(edges)) < _EDGE_TOLERANCE * counts[:, None], axis=1)
-    return counts[fits][:limit].tolist()
+def element_edges(config: BeamConfig) -> np.ndarray:
+    """Node positions of the mesh that conforms to the patches (m from the root).
 
+    The rule: the beam is cut at every patch edge; each piece between consecutive edges
+    is divided into equal elements, the fewest whose length does not exceed
+    ``h = beam.length / mesh.elements`` (and ``mesh.max_element_length`` if given) by
+    more than ``MIN_SEGMENT_FRACTION``. So
+    ``mesh.elements`` is the least number of elements, and a configuration whose edges
+    already lie on the uniform grid (the paper's) gets exactly the uniform mesh.
 
-def _element_patches(config: BeamConfig) -> np.ndarray:
-    n, length = config.elements, config.beam.length
-    owner = np.full(n, -1, dtype=np.int64)
+    Edges closer than ``MIN_SEGMENT_FRACTION * h`` to each other (a gap between two
+    patches, or a patch edge next to the root or the tip) are merged into one node; a
+    patch shorter than that is an error.
+
+    Parameters
+    ----------
+    config : BeamConfig
+
+    Returns
+    -------
+    numpy.ndarray
+        Increasing node positions, first 0, last ``beam.length``.
+
+    Raises
+    ------
+    ConfigError
+        For a patch shorter than ``MIN_SEGMENT_FRACTION`` of an element, or a mesh of
+        more than ``MAX_ELEMENTS`` elements.
+    """
+    length = config.beam.length
+    h = length / config.elements
+    if config.max_element_length is not None:
+        h = min(h, config.max_element_length)
+    tiny = MIN_SEGMENT_FRACTION * h
     for i, patch in enumerate(config.patches):
-        first, last = patch.start * n / length, patch.end * n / length
-        for name, edge in (("start", first), ("start + length", last)):
-            if abs(edge - round(edge)) > _EDGE_TOLERANCE * max(1.0, edge):
-                counts = _fitting_counts(config, i)
-                hint = (f"element counts that fit: {', '.join(map(str, counts))}"
-                        if counts else "no element count up to 100000 fits")
-                raise ConfigError(
-                    f"patches[{i}]",
-                    f"{name} = {edge * length / n:g} m is not on an element boundary of the "
-                    f"{n}-element mesh (element length {length / n:g} m); {hint}")
-        owner[int(round(first)):int(round(last))] = i
+        if patch.length < tiny:
+            raise ConfigError(f"patches[{i}].length",
+                              f"{patch.length:g} m is shorter than {MIN_SEGMENT_FRACTION:g} "
+                              f"of an element ({h:g} m): refine the mesh or drop the patch")
+    cuts = sorted({0.0, length, *(p.start for p in config.patches),
+                   *(p.end for p in config.patches)})
+    edges = [0.0]
+    for cut in cuts[1:]:
+        if cut - edges[-1] < tiny:  # merge a near-coincident edge into the previous node
+            edges[-1] = length if cut == length else edges[-1]
+            continue
+        edges.append(cut)
+    edges[-1] = length
+    pieces = np.diff(edges)
+    counts = np.maximum(1, np.ceil(pieces / h - MIN_SEGMENT_FRACTION)).astype(np.int64)
+    total = int(counts.sum())
+    if total > MAX_ELEMENTS:
+        raise ConfigError("mesh", f"{total} elements exceed the limit of {MAX_ELEMENTS} "
+                                  f"(element length {h:g} m on a {length:g} m beam)")
+    nodes = [np.linspace(a, b, n + 1)[:-1] for a, b, n in zip(edges[:-1], edges[1:], counts)]
+    return np.append(np.concatenate(nodes), length)
+
+
+def _element_patches(config: BeamConfig, node_x: np.ndarray) -> np.ndarray:
+    """Index of the patch covering each element (by its midpoint), -1 where bare."""
+    mid = 0.5 * (node_x[:-1] + node_x[1:])
+    owner = np.full(mid.size, -1, dtype=np.int64)
+    for i, patch in enumerate(config.patches):
+        owner[(mid > patch.start) & (mid < patch.end)] = i
+    for i in range(len(config.patches)):
+        if not np.any(owner == i):
+            raise ConfigError(f"patches[{i}]", "covers no element of the mesh")
     return owner
 
 
@@ -120,11 +166,11 @@ def build_mesh(config: BeamConfig) -> Mesh:
     Raises
     ------
     ConfigError
-        If a patch edge is not on an element boundary; the message lists element counts
-        that would fit.
+        See :func:`element_edges`.
     """
-    n = config.elements
-    owner = _element_patches(config)
+    node_x = element_edges(config)
+    n = node_x.size - 1
+    owner = _element_patches(config, node_x)
     treated = owner >= 0
     has_piezo = np.zeros(n + 1, dtype=bool)
     has_piezo[:-1] |= treated
@@ -141,16 +187,16 @@ def build_mesh(config: BeamConfig) -> Mesh:
     beam_dofs = np.concatenate([node_dofs[b_el, :3], node_dofs[b_el + 1, :3]], axis=1)
 
     beam = config.beam
-    le = beam.length / n
-    base = [le, beam.width, beam.thickness, beam.youngs_modulus, beam.density]
-    beam_params = np.tile(np.array(base, dtype=float), (b_el.size, 1))
+    le = np.diff(node_x)
+    props = np.array([beam.width, beam.thickness, beam.youngs_modulus, beam.density])
+    base = np.column_stack([le, np.tile(props, (n, 1))])
+    beam_params = base[b_el]
     layers = np.array([[p.viscoelastic.width, p.viscoelastic.thickness,
                         p.viscoelastic.density, p.piezo.width, p.piezo.thickness,
                         p.piezo.youngs_modulus, p.piezo.density, p.piezo.d31]
                        for p in config.patches], dtype=float).reshape(-1, 8)
-    treated_params = np.concatenate(
-        [np.tile(np.array(base, dtype=float), (t_el.size, 1)), layers[owner[t_el]]], axis=1)
-    return Mesh(config=config, node_x=np.linspace(0.0, beam.length, n + 1),
+    treated_params = np.concatenate([base[t_el], layers[owner[t_el]]], axis=1)
+    return Mesh(config=config, node_x=node_x,
                 element_patch=owner, node_dofs=node_dofs, treated_elements=t_el,
                 beam_elements=b_el, treated_dofs=treated_dofs, beam_dofs=beam_dofs,
                 treated_params=treated_params, beam_params=beam_params)

@@ -72,8 +72,7 @@ def condensed_state_space(model: CondensedModel,
     -------
     StateSpaceModel
     """
-    return _tip_state_space(model, model.ghm.structure.mesh, model.mass.shape[0],
-                            disturbance_dof)
+    return _tip_state_space(model, model.tip_dof, model.mass.shape[0], disturbance_dof)
 
 
 def full_state_space(model: GHMModel, disturbance_dof: int | None = None) -> StateSpaceModel:
@@ -89,14 +88,14 @@ def full_state_space(model: GHMModel, disturbance_dof: int | None = None) -> Sta
     -------
     StateSpaceModel
     """
-    return _tip_state_space(model, model.structure.mesh, model.n_physical, disturbance_dof)
+    return _tip_state_space(model, model.tip_dof, model.n_physical, disturbance_dof)
 
 
-def _tip_state_space(model, mesh, n_physical: int, disturbance_dof) -> StateSpaceModel:
-    dof = mesh.tip_dof if disturbance_dof is None else disturbance_dof
+def _tip_state_space(model, tip_dof: int, n_physical: int, disturbance_dof) -> StateSpaceModel:
+    dof = tip_dof if disturbance_dof is None else disturbance_dof
     forces = _forces(model.piezo_force, n_physical, dof)
     return second_order_state_space(model.mass, model.damping, model.stiffness, forces,
-                                    mesh.tip_dof, input_names(model.piezo_force.shape[1]))
+                                    tip_dof, input_names(model.piezo_force.shape[1]))
 
 
 def frequency_response(a, b, c, d, frequencies_hz) -> np.ndarray:

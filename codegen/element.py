@@ -81,6 +81,12 @@ class ElementDerivation:
         8x1 piezo force per volt (Eq. 15 as corrected in NOTES.md), in N/V.
     beam_stiffness, beam_mass : sympy.Matrix
         The 6x6 bare-beam element.
+    shear_strain : sympy.Matrix
+        3x8: the shear strain ``beta`` at ``x = 0, le/2, le`` from the element DOFs.
+    shear_gram : sympy.Matrix
+        3x3: ``A_v int phi^T phi dx`` of the quadratic Lagrange basis on those points,
+        so that ``K_v^e = shear_strain^T shear_gram shear_strain`` exactly (``beta`` is
+        quadratic in ``x``). This factor keeps the GHM coupling sparse (``acld.ghm``).
     layer_terms : dict
         Each term of Eqs. (10) and (13) separately, for the verification.
     """
@@ -91,7 +97,23 @@ class ElementDerivation:
     piezo_force: sp.Matrix
     beam_stiffness: sp.Matrix
     beam_mass: sp.Matrix
+    shear_strain: sp.Matrix
+    shear_gram: sp.Matrix
     layer_terms: dict
+
+
+#: Where the shear strain is sampled, as fractions of ``le``.
+SHEAR_STRAIN_POINTS = (sp.Integer(0), sp.Rational(1, 2), sp.Integer(1))
+
+
+def quadratic_lagrange_basis() -> sp.Matrix:
+    """1x3 quadratic Lagrange basis on ``x = 0, le/2, le``."""
+    nodes = [p * le for p in SHEAR_STRAIN_POINTS]
+    basis = []
+    for i, xi in enumerate(nodes):
+        others = [xj for j, xj in enumerate(nodes) if j != i]
+        basis.append(sp.prod([(x - xj) / (xi - xj) for xj in others]))
+    return sp.Matrix([basis])
 
 
 def derive_element() -> ElementDerivation:
@@ -135,6 +157,9 @@ def derive_element() -> ElementDerivation:
     idx = list(BEAM_DOFS_IN_TREATED)
     beam_k = simplify((terms["K_eb"] + terms["K_bb"]).extract(idx, idx))
     beam_m = simplify((terms["M_eb"] + terms["M_bb"]).extract(idx, idx))
+    strain = sp.Matrix.vstack(*[n["N_beta"].subs(x, p * le) for p in SHEAR_STRAIN_POINTS])
+    gram = simplify(a_v * _gram(quadratic_lagrange_basis()))
     return ElementDerivation(stiffness=stiffness, shear_stiffness=shear, mass=mass,
                              piezo_force=force, beam_stiffness=beam_k, beam_mass=beam_m,
+                             shear_strain=strain.applyfunc(sp.factor), shear_gram=gram,
                              layer_terms=terms)

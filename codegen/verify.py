@@ -171,6 +171,24 @@ def check_piezo_force(d: el.ElementDerivation) -> Check:
                  if ok else "f_c differs from the virtual work of the free strain")
 
 
+def check_shear_factorisation(d: el.ElementDerivation) -> Check:
+    """``K_v^e = S^T G S`` exactly, with ``S`` the shear strain at three points and ``G``
+    the quadratic Lagrange Gram matrix (positive definite): the sparse GHM coupling."""
+    problems = []
+    s, g = d.shear_strain, d.shear_gram
+    if not _is_zero_matrix(s.T * g * s - d.shear_stiffness):
+        problems.append("S^T G S != K_v")
+    basis = el.quadratic_lagrange_basis()
+    for i, p in enumerate(el.SHEAR_STRAIN_POINTS):
+        if not _is_zero_matrix(basis.subs(el.x, p * el.le) - sp.eye(3)[i, :]):
+            problems.append(f"Lagrange basis is not nodal at {p} le")
+    minors = [sp.factor(g[:k, :k].det()) for k in (1, 2, 3)]
+    if not all(m.is_positive for m in minors):
+        problems.append(f"G is not positive definite (leading minors {minors})")
+    return Check("shear factorisation", not problems, "; ".join(problems) or
+                 "K_v = S^T G S with G positive definite (leading minors > 0)")
+
+
 def check_ghm_limits(max_terms: int = 3) -> Check:
     """``G*(0) = G_inf`` and ``G*(inf) = G_inf (1 + sum a_k)``, for 1..max_terms terms."""
     problems = []
@@ -219,4 +237,4 @@ def run_all() -> list[Check]:
     d = el.derive_element()
     return [check_symmetry(d), check_shape_functions(), check_stiffness_null_space(d),
             check_textbook_blocks(d), check_total_mass(d), check_piezo_force(d),
-            check_ghm_limits(), check_ghm_elimination()]
+            check_shear_factorisation(d), check_ghm_limits(), check_ghm_elimination()]

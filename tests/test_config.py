@@ -93,17 +93,6 @@ def test_overlapping_patches():
     assert err.key == "patches[1]" and "overlaps patches[0]" in err.rule
 
 
-def test_patch_edge_off_the_mesh_lists_fitting_element_counts():
-    doc = _doc()
-    doc["patches"][0]["start"] = 0.0654 + 0.0327 / 2  # half an element off the 8-element mesh
-    cfg = acld.parse_config(doc)
-    with pytest.raises(acld.ConfigError) as info:
-        acld.build_mesh(cfg)
-    err = info.value
-    assert err.key == "patches[0]" and "not on an element boundary" in err.rule
-    assert "element counts that fit: 16, 32" in err.rule
-
-
 def test_cli_missing_file(capsys, tmp_path):
     assert main(["modes", str(tmp_path / "none.toml")]) == 2
     err = capsys.readouterr().err

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+import pytest
 
 import acld
 
@@ -48,3 +49,60 @@ def test_sparse_assembly_equals_element_by_element_sum():
         block = kern.beam_stiffness(mesh.beam_params[i:i + 1])[0]
         k[np.ix_(d[keep], d[keep])] += block[np.ix_(keep, keep)]
     np.testing.assert_allclose(st.stiffness.toarray(), k, rtol=0, atol=1e-9 * np.abs(k).max())
+
+
+def _structure1_with(start: float, length: float = 0.0654, elements: int = 8, **mesh):
+    cfg = acld.paper_config("structure1")
+    patch = dataclasses.replace(cfg.patches[0], start=start, length=length)
+    return dataclasses.replace(cfg, elements=elements, patches=(patch,), **mesh)
+
+
+def test_paper_beams_keep_the_uniform_mesh():
+    for name in ("bare", "structure1", "structure2", "structure3"):
+        cfg = acld.paper_config(name)
+        np.testing.assert_allclose(acld.build_mesh(cfg).node_x,
+                                   np.linspace(0, cfg.beam.length, cfg.elements + 1),
+                                   rtol=0, atol=1e-15)
+
+
+def test_mesh_conforms_to_a_patch_off_the_grid():
+    # The case: a patch at 0.07 m used to ask for 1308 uniform elements.
+    cfg = _structure1_with(0.07)
+    mesh = acld.build_mesh(cfg)
+    h = cfg.beam.length / cfg.elements
+    assert np.any(np.isclose(mesh.node_x, 0.07)) and np.any(np.isclose(mesh.node_x, 0.1354))
+    assert mesh.n_elements >= cfg.elements and np.all(np.diff(mesh.node_x) <= h * (1 + 1e-3))
+    treated = mesh.node_x[mesh.treated_elements]
+    assert treated.min() == pytest.approx(0.07) and mesh.node_x[
+        mesh.treated_elements.max() + 1] == pytest.approx(0.1354)
+
+
+def test_max_element_length_caps_every_element():
+    mesh = acld.build_mesh(_structure1_with(0.07, max_element_length=0.01))
+    assert np.diff(mesh.node_x).max() <= 0.01 * (1 + 1e-3)
+
+
+def test_off_grid_patch_converges_to_the_fine_mesh():
+    # Reference: the same beam on a much finer conforming mesh (h-convergence).
+    def freqs(n):
+        return acld.full_modes(acld.build_model(_structure1_with(0.07, elements=n))).first(
+            4).frequencies_hz
+
+    fine = freqs(256)
+    errors = [np.max(np.abs(freqs(n) / fine - 1)) for n in (8, 16, 32, 64)]
+    assert all(b < a for a, b in zip(errors, errors[1:])), errors
+    assert errors[-1] < 1e-5, errors
+
+
+def test_tiny_or_coincident_patches():
+    with pytest.raises(acld.ConfigError, match=r"patches\[0\].length.*shorter than"):
+        acld.build_mesh(_structure1_with(0.07, length=1e-8))
+    # A patch edge 1e-9 m from the root is the root: one node, no sliver element.
+    mesh = acld.build_mesh(_structure1_with(1e-9))
+    assert mesh.node_x[1] == pytest.approx(0.0327, rel=1e-6) and mesh.n_elements == 8
+    assert mesh.treated_elements.tolist() == [0, 1]
+
+
+def test_element_cap_is_checked_before_allocating():
+    with pytest.raises(acld.ConfigError, match="exceed the limit"):
+        acld.build_mesh(_structure1_with(0.07, max_element_length=1e-9))
