@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: install run test generate check-generated verify bench clean
+.PHONY: install run test test-slow generate check-generated verify bench clean
 
 install: $(STAMP)
 
@@ -20,8 +20,13 @@ run: install
 	$(BIN)/acld table2
 	$(BIN)/acld reproduce --out out
 
+# The default run skips the studies marked slow (large meshes, clusters, signals);
+# CI runs them too (`make test-slow`, called by .ci/run).
 test: install
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -m "not slow"
+
+test-slow: install
+	$(BIN)/python -m pytest -q -m slow
 
 generate: install
 	$(BIN)/python -m codegen generate

@@ -33,7 +33,7 @@ def _modes(args) -> int:
 
     name, config = _load(args)
     model = build_model(config, backend=args.backend)
-    reference = full_modes(model)
+    reference = full_modes(model, args.modes, keep_internal=args.keep_internal_modes)
     extra = {}
     if args.model == "condensed":
         condensed = condense_dissipation_coordinates(model, n_modes=args.modes, tol=args.tol,
@@ -59,7 +59,9 @@ def _modes(args) -> int:
             "n_physical": model.n_physical, "n_dissipation": model.n_dissipation,
             "frequencies_hz": modes.frequencies_hz.tolist(),
             "damping_ratios": modes.damping_ratios.tolist(),
-            "creep_rates": modes.creep_rates.tolist(), **extra,
+            "creep_rates": modes.creep_rates.tolist(),
+            "skipped_internal_modes": [[z.real, z.imag] for z in modes.internal_eigenvalues],
+            **extra,
         }))
         return 0
     print(f"{name}: {what}")
@@ -70,6 +72,11 @@ def _modes(args) -> int:
         rates = ", ".join(f"{r:.4g}" for r in modes.creep_rates[:6])
         more = " ..." if modes.creep_rates.size > 6 else ""
         print(f"creep modes ({modes.creep_rates.size}): decay rates {rates}{more} 1/s")
+    if modes.internal_eigenvalues.size:
+        listed = ", ".join(f"{abs(z) / 2 / 3.141592653589793:.4g} Hz ({-z.real / abs(z):.0%})"
+                           for z in modes.internal_eigenvalues[:6])
+        print(f"skipped GHM-internal modes ({modes.internal_eigenvalues.size}): {listed}"
+              " (--keep-internal-modes keeps them)")
     if extra:
         print(f"largest error of these modes against the full model: frequency "
               f"{extra['frequency_error']:.2e}, damping ratio {extra['damping_error']:.2e} "
@@ -85,8 +92,9 @@ def _reduce(args) -> int:
 
     name, config = _load(args)
     red = reduce_model(config, n_modes=args.modes, normalisation=args.normalisation,
-                       correction=args.correction, tol=args.tol,
-                       max_iterations=args.max_iterations, backend=args.backend)
+                       correction=args.correction, method=args.reduction, tol=args.tol,
+                       max_iterations=args.max_iterations,
+                       keep_internal=args.keep_internal_modes, backend=args.backend)
     model = red.reduced
     report = check_controllability(model)
     if args.output:
@@ -97,7 +105,10 @@ def _reduce(args) -> int:
         "config": name, "output": str(args.output) if args.output else None,
         "n_states": model.a.shape[0], "frequencies_hz": model.frequencies_hz.tolist(),
         "damping_ratios": model.damping_ratios.tolist(),
-        "condensation": model.metadata["condensation"],
+        "method": red.method,
+        "errors_against_full_model": model.metadata["errors_against_full_model"],
+        "condensation": model.metadata.get("condensation"),
+        "skipped_internal_modes": model.metadata["full_model"]["skipped_internal_modes"],
         "controllable": not report.uncontrollable, "observable": not report.unobservable,
         "uncontrollable_modes": list(report.uncontrollable),
         "unobservable_modes": list(report.unobservable),
@@ -108,9 +119,16 @@ def _reduce(args) -> int:
     else:
         c = summary["condensation"]
         print(f"{name}: {model.n_modes}-mode model, {model.a.shape[0]} states "
-              f"({model.normalisation} normalisation, correction {args.correction})")
-        print(f"condensation: {c['iterations']} iterations, retained-mode errors "
-              f"{c['frequency_error']:.2e} (frequency), {c['damping_error']:.2e} (damping)")
+              f"({red.method} reduction, {model.normalisation} normalisation, "
+              f"correction {args.correction})")
+        if c is not None:
+            print(f"condensation: {c['iterations']} iterations, retained-mode errors "
+                  f"{c['frequency_error']:.2e} (frequency), {c['damping_error']:.2e} "
+                  f"(damping)")
+        for skipped in summary["skipped_internal_modes"]:
+            print(f"  skipped GHM-internal mode: {skipped['frequency_hz']:.4g} Hz, damping "
+                  f"{100 * skipped['damping_ratio']:.1f}% (physical energy share "
+                  f"{skipped['physical_share']:.2e})")
         for i, (f, z, g) in enumerate(zip(model.frequencies_hz, model.damping_ratios,
                                           report.gramian), 1):
             print(f"  mode {i}: {f:10.3f} Hz  damping {100 * z:8.4f}%  gramian {g:.3e}")
@@ -148,8 +166,9 @@ def _lqr(args) -> int:
     from .simulate import free_vibration, settling_time
 
     name, config = _load(args)
-    model = reduce_model(config, n_modes=args.modes, tol=args.tol,
-                         max_iterations=args.max_iterations, backend=args.backend).reduced
+    model = reduce_model(config, n_modes=args.modes, method=args.reduction, tol=args.tol,
+                         max_iterations=args.max_iterations,
+                         keep_internal=args.keep_internal_modes, backend=args.backend).reduced
     require_controllable(model)
     n = model.a.shape[0]
     q = _weights(args.q, n)
@@ -239,8 +258,9 @@ def _tune(args) -> int:
     from .tune import PSOSettings, default_workers, pso, tune_casadi
 
     name, config = _load(args)
-    model = reduce_model(config, n_modes=args.modes, tol=args.tol,
-                         max_iterations=args.max_iterations, backend=args.backend).reduced
+    model = reduce_model(config, n_modes=args.modes, method=args.reduction, tol=args.tol,
+                         max_iterations=args.max_iterations,
+                         keep_internal=args.keep_internal_modes, backend=args.backend).reduced
     problem = make_problem(model, args.objective, bounds=tuple(args.bounds),
                            initial=args.initial)
     settings = PSOSettings(particles=args.particles, iterations=args.iterations)
@@ -295,11 +315,22 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="acld", description="ACLD cantilever beam models.")
     sub = parser.add_subparsers(dest="command", required=True)
 
-    def reduction_args(p):
-        p.add_argument("--tol", type=float, default=5e-5,
-                       help="condensation tolerance on the retained modes (default 5e-5)")
-        p.add_argument("--max-iterations", type=int, default=300,
-                       help="condensation iterations before giving up (default 300)")
+    from .condense import DEFAULT_MAX_ITERATIONS, DEFAULT_TOLERANCE
+    from .pipeline import REDUCTIONS
+
+    def reduction_args(p, method_flag: bool = False):
+        flags = ("--reduction", "--method") if method_flag else ("--reduction",)
+        p.add_argument(*flags, dest="reduction", choices=REDUCTIONS, default="modal",
+                       help="modal: truncate the full model's modes (default); "
+                            "condensation: the paper's dynamic condensation first")
+        p.add_argument("--keep-internal-modes", action="store_true",
+                       help="retain GHM-internal oscillatory modes as modes")
+        p.add_argument("--tol", type=float, default=DEFAULT_TOLERANCE,
+                       help="condensation tolerance on the retained modes "
+                            f"(default {DEFAULT_TOLERANCE:g})")
+        p.add_argument("--max-iterations", type=int, default=DEFAULT_MAX_ITERATIONS,
+                       help="condensation iterations before giving up "
+                            f"(default {DEFAULT_MAX_ITERATIONS})")
 
     def model_args(p):
         p.add_argument("config", nargs="?", help="TOML configuration file")
@@ -313,7 +344,12 @@ def build_parser() -> argparse.ArgumentParser:
     modes.add_argument("--model", choices=("full", "condensed"), default="full",
                        help="full GHM model or the dynamically condensed one")
     modes.add_argument("--json", action="store_true", help="one JSON object on stdout")
-    reduction_args(modes)
+    modes.add_argument("--keep-internal-modes", action="store_true",
+                       help="count GHM-internal oscillatory modes as modes")
+    modes.add_argument("--tol", type=float, default=DEFAULT_TOLERANCE,
+                       help="condensation tolerance (--model condensed)")
+    modes.add_argument("--max-iterations", type=int, default=DEFAULT_MAX_ITERATIONS,
+                       help="condensation iterations (--model condensed)")
     modes.set_defaults(run=_modes)
 
     from .pipeline import CORRECTIONS
@@ -328,7 +364,7 @@ def build_parser() -> argparse.ArgumentParser:
                         help="quasi-static correction of the truncation (default none)")
     reduce.add_argument("--bode", help="write a Bode plot (full vs reduced) to this PNG")
     reduce.add_argument("--json", action="store_true")
-    reduction_args(reduce)
+    reduction_args(reduce, method_flag=True)
     reduce.set_defaults(run=_reduce)
 
     lqr = sub.add_parser("lqr", help="LQR on the reduced model and its closed-loop figures")

@@ -19,9 +19,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .checks import integer, number
 from .errors import ModelError, NumericalError
 from .ghm import GHMModel
 from .modal import ModalResult, modal_analysis
+
+
+#: Defaults of :func:`condense_dissipation_coordinates` (and of the CLI).
+DEFAULT_TOLERANCE = 5e-5
+DEFAULT_MAX_ITERATIONS = 300
+#: Iterations after which the convergence rate is judged, and the window it is judged on.
+STAGNATION_START = 8
+STAGNATION_WINDOW = 4
 
 
 @dataclass(frozen=True)
@@ -105,8 +114,9 @@ def _errors(modes: ModalResult, reference: ModalResult) -> tuple[float, float]:
     return float(f), float(z)
 
 
-def condense_dissipation_coordinates(model: GHMModel, n_modes: int = 4, tol: float = 5e-5,
-                                     max_iterations: int = 300,
+def condense_dissipation_coordinates(model: GHMModel, n_modes: int = 4,
+                                     tol: float = DEFAULT_TOLERANCE,
+                                     max_iterations: int = DEFAULT_MAX_ITERATIONS,
                                      reference: ModalResult | None = None) -> CondensedModel:
     """Condense the GHM dissipation coordinates out of ``model`` (Eqs. 24-28).
 
@@ -130,15 +140,14 @@ def condense_dissipation_coordinates(model: GHMModel, n_modes: int = 4, tol: flo
     Raises
     ------
     NumericalError
-        If ``tol`` is not reached in ``max_iterations``; the message gives the errors of
-        the static start and of the last iterations.
+        If ``tol`` is not reached in ``max_iterations``, or as soon as the convergence
+        rate shows it will not be (:func:`_check_progress`); the message gives the errors
+        of the static start and of the last iterations.
     ModelError
         For invalid arguments.
     """
-    if not (isinstance(tol, float | int) and tol > 0):
-        raise ModelError(f"tol: must be positive, got {tol!r}")
-    if not isinstance(max_iterations, int) or max_iterations < 0:
-        raise ModelError(f"max_iterations: must be a non-negative integer, got {max_iterations!r}")
+    tol = number("tol", tol, positive=True)
+    max_iterations = integer("max_iterations", max_iterations, minimum=0)
     n = model.n_physical
     if reference is None:
         reference = modal_analysis(model.mass, model.damping, model.stiffness)
@@ -168,6 +177,7 @@ def condense_dissipation_coordinates(model: GHMModel, n_modes: int = 4, tol: flo
                                   modes, reference)
         if iteration == max_iterations:
             break
+        _check_progress(history, tol, max_iterations)
         r_next = np.linalg.solve(k_ss, (m_sm + m_ss @ r) @ np.linalg.solve(m_r, k_r) - k_sm)
         change = float(np.linalg.norm(r_next - r) / np.linalg.norm(r))
         r = r_next
@@ -177,3 +187,41 @@ def condense_dissipation_coordinates(model: GHMModel, n_modes: int = 4, tol: flo
         f"retained-mode errors (frequency, damping ratio): static start {g.frequency_error:.2e},"
         f" {g.damping_error:.2e}; last {last.frequency_error:.2e}, {last.damping_error:.2e};"
         f" last relative change of R {last.r_change:.2e}")
+
+
+def _check_progress(history: list, tol: float, max_iterations: int) -> None:
+    """Stop early when the error's recent rate cannot reach ``tol`` in the iterations left.
+
+    The rate is the geometric mean factor per iteration over the last
+    ``STAGNATION_WINDOW`` iterations. Eq. (26) uses ``M`` and ``K`` only, so on multi-term
+    GHM layers and root patches the damping error falls only like ``1/iteration``
+    (factor -> 1): hundreds of dense eigen-solves would be spent to fail.
+    """
+    i = len(history) - 1
+    if i < STAGNATION_START:
+        return
+    err = [max(h.frequency_error, h.damping_error) for h in history]
+    now, before = err[-1], err[-1 - STAGNATION_WINDOW]
+    if now <= tol:
+        return
+    rate = (now / before) ** (1.0 / STAGNATION_WINDOW) if before > 0 else 0.0
+    # Algebraic convergence: error x iteration roughly constant over the window.
+    algebraic = 0.7 < now * i / (before * (i - STAGNATION_WINDOW)) < 1.3
+    if algebraic:
+        needed = i * (now / tol - 1)
+    elif rate < 1.0:
+        needed = np.log(tol / now) / np.log(rate)
+    else:
+        needed = np.inf
+    if i + needed <= max_iterations:
+        return
+    how = ("like 1/iteration" if algebraic else f"by a factor {rate:.4f} per iteration")
+    g = history[0]
+    raise NumericalError(
+        f"condensation: stagnates after {i} iterations: the retained-mode error "
+        f"(frequency {history[-1].frequency_error:.2e}, damping ratio "
+        f"{history[-1].damping_error:.2e}; static start {g.frequency_error:.2e}, "
+        f"{g.damping_error:.2e}) falls {how}, so tol {tol:g} needs about {needed:.3g} more "
+        f"iterations (limit {max_iterations}); Eq. (26) converges this slowly on multi-term "
+        f"GHM layers and patches at the clamped root: use --method modal (truncation of "
+        f"the full model's modes)")

@@ -70,6 +70,20 @@ class GHMModel:
     def n_dissipation(self) -> int:
         return self.n_total - self.n_physical
 
+    def static_physical_stiffness(self) -> sps.csr_matrix:
+        """``K_e + sum_p G_inf,p K_v,p``: the physical stiffness at the static modulus."""
+        k = self.structure.stiffness
+        for vem, k_v in zip(self.structure.viscoelastic, self.structure.shear_stiffness):
+            k = k + vem.g_inf * k_v
+        return sps.csr_matrix(k)
+
+    def creep_shifts(self) -> tuple:
+        """The slow internal pole rate of each overdamped GHM term (1/s): where the
+        slowest creep modes lie, ``omega (zeta - sqrt(zeta^2 - 1))``."""
+        rates = {t.omega * (t.zeta - np.sqrt(t.zeta ** 2 - 1)) for vem in
+                 self.structure.viscoelastic for t in vem.ghm if t.zeta > 1}
+        return tuple(sorted(rates))
+
     def force_vector(self, dof: int) -> np.ndarray:
         """Unit force on physical DOF ``dof``, padded with zeros on dissipation coordinates."""
         f = np.zeros(self.n_total)

@@ -7,11 +7,12 @@ eigenvalues (the GHM "creep" modes) are reported separately as decay rates.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg as sla
 
+from .checks import integer
 from .errors import ModelError
 
 #: Dense eigen-analysis beyond this many states would take minutes (about 30 s at 4096).
@@ -34,12 +35,16 @@ class ModalResult:
         ``-Re(lambda) / |lambda|`` (fraction, not percent).
     creep_rates : numpy.ndarray
         ``-lambda`` of the real eigenvalues, ascending (1/s).
+    internal_eigenvalues : numpy.ndarray of complex
+        GHM-internal oscillatory modes, not counted among the structural ones
+        (:mod:`acld.spectrum`); empty where they were not classified.
     """
 
     eigenvalues: np.ndarray
     frequencies_hz: np.ndarray
     damping_ratios: np.ndarray
     creep_rates: np.ndarray
+    internal_eigenvalues: np.ndarray = field(default_factory=lambda: np.zeros(0, complex))
 
     def first(self, n_modes: int) -> "ModalResult":
         """The ``n_modes`` lowest oscillatory modes.
@@ -49,14 +54,13 @@ class ModalResult:
         ModelError
             If fewer oscillatory modes exist.
         """
-        if isinstance(n_modes, bool) or not isinstance(n_modes, (int, np.integer)) \
-                or n_modes < 1:
-            raise ModelError(f"modes: must be a positive integer, got {n_modes!r}")
+        n_modes = integer("modes", n_modes, minimum=1)
         if n_modes > self.eigenvalues.size:
             raise ModelError(f"modes: {n_modes} requested but the model has only "
                              f"{self.eigenvalues.size} oscillatory modes")
         return ModalResult(self.eigenvalues[:n_modes], self.frequencies_hz[:n_modes],
-                           self.damping_ratios[:n_modes], self.creep_rates)
+                           self.damping_ratios[:n_modes], self.creep_rates,
+                           self.internal_eigenvalues)
 
 
 def state_matrix(mass, damping, stiffness) -> np.ndarray:

@@ -1,24 +1,41 @@
-"""The stages chained: configuration -> full GHM model -> condensed -> reduced modal model."""
+"""The stages chained: configuration -> full GHM model -> its modes -> reduced modal model.
+
+Two reduction routes (``method``):
+
+``"modal"`` (default)
+    Truncate the full GHM model's own complex modes (:mod:`acld.spectrum`, dense or
+    sparse): the retained modes are the full model's, on any beam.
+``"condensation"``
+    The paper's route: iterative dynamic condensation of the dissipation coordinates
+    (Eqs. 24-28), then truncation of the condensed model. It converges slowly or not at
+    all on multi-term GHM layers and on patches at the root (:mod:`acld.condense`).
+"""
 
 from __future__ import annotations
 
 import dataclasses
 from dataclasses import asdict, dataclass
+from functools import cached_property
 
 import numpy as np
 
 from .assemble import assemble
-from .condense import CondensedModel, condense_dissipation_coordinates
+from .checks import one_of
+from .condense import (DEFAULT_MAX_ITERATIONS, DEFAULT_TOLERANCE, CondensedModel,
+                       condense_dissipation_coordinates)
 from .config import BeamConfig
-from .errors import ModelError
+from .energy import stiffness_form
 from .ghm import GHMModel, build_ghm
 from .mesh import build_mesh
-from .modal import ModalResult, modal_analysis
+from .modal import ModalResult
 from .models import ReducedModel, StateSpaceModel
+from .spectrum import DENSE_STATE_LIMIT, ModeSet, lowest_modes
 from .statespace import condensed_state_space, full_state_space
-from .truncate import REFERENCE_DISPLACEMENT_M, REFERENCE_VOLTAGE_V, modal_truncation
+from .truncate import (REFERENCE_DISPLACEMENT_M, REFERENCE_VOLTAGE_V, modal_truncation,
+                       static_tip_gain, full_model_inputs, truncate_modes)
 
 CORRECTIONS = ("none", "static", "creep")
+REDUCTIONS = ("modal", "condensation")
 
 
 def build_model(config: BeamConfig, backend: str | None = None) -> GHMModel:
@@ -37,9 +54,52 @@ def build_model(config: BeamConfig, backend: str | None = None) -> GHMModel:
     return build_ghm(assemble(build_mesh(config), backend=backend), backend=backend)
 
 
-def full_modes(model: GHMModel) -> ModalResult:
-    """Modes of the full GHM model (physical and dissipation coordinates)."""
-    return modal_analysis(model.mass, model.damping, model.stiffness)
+def model_modes(model: GHMModel, n_modes: int | None = None, method: str = "auto",
+                keep_internal: bool = False, creep: bool = False) -> ModeSet:
+    """The full model's lowest modes with eigenvectors (:func:`acld.spectrum.lowest_modes`).
+
+    Parameters
+    ----------
+    model : GHMModel
+    n_modes : int, optional
+        Structural modes wanted (required above the dense size limit).
+    method : {"auto", "dense", "sparse"}
+    keep_internal : bool
+        Count GHM-internal oscillatory modes among the retained ones.
+    creep : bool
+        Look for the slow creep modes too (the sparse route shifts near each term's slow
+        internal pole).
+
+    Returns
+    -------
+    ModeSet
+    """
+    return lowest_modes(model.mass, model.damping, model.stiffness, model.n_physical,
+                        n_modes=n_modes, method=method, keep_internal=keep_internal,
+                        static_stiffness=model.static_physical_stiffness(),
+                        creep_shifts=model.creep_shifts() if creep else (),
+                        stiffness_form=lambda phi: stiffness_form(model, phi))
+
+
+def full_modes(model: GHMModel, n_modes: int | None = None, method: str = "auto",
+               keep_internal: bool = False) -> ModalResult:
+    """Frequencies and damping ratios of the full GHM model (physical and dissipation
+    coordinates).
+
+    Parameters
+    ----------
+    model : GHMModel
+    n_modes : int, optional
+        Structural modes wanted; default all (dense route only).
+    method : {"auto", "dense", "sparse"}
+    keep_internal : bool
+        Count GHM-internal oscillatory modes as modes.
+
+    Returns
+    -------
+    ModalResult
+    """
+    return model_modes(model, n_modes, method, keep_internal).as_result()
 
 
 @dataclass(frozen=True)
@@ -49,24 +109,42 @@ class Reduction:
     Attributes
     ----------
     full : GHMModel
-    full_modes : ModalResult
-    condensed : CondensedModel
-    state_space : StateSpaceModel
-        Of the condensed model.
+    modes : ModeSet
+        The full model's modes that the reduction was judged against (and, on the modal
+        route, built from).
+    condensed : CondensedModel or None
+        The condensed model (``method="condensation"`` only).
     reduced : ReducedModel
+    method : str
+        ``"modal"`` or ``"condensation"``.
     """
 
     full: GHMModel
-    full_modes: ModalResult
-    condensed: CondensedModel
-    state_space: StateSpaceModel
+    modes: ModeSet
+    condensed: CondensedModel | None
     reduced: ReducedModel
+    method: str
+
+    @property
+    def full_modes(self) -> ModalResult:
+        """The full model's modes as frequencies and damping ratios."""
+        return self.modes.as_result()
+
+    @cached_property
+    def state_space(self) -> StateSpaceModel:
+        """The first-order model the reduction was truncated from (``reduced.modal_filter``
+        maps its state to the reduced states): the full GHM model on the modal route, the
+        condensed model on the paper's. Dense: formed on first use."""
+        if self.condensed is not None:
+            return condensed_state_space(self.condensed)
+        return full_state_space(self.full)
 
 
 def reduce_model(config: BeamConfig, n_modes: int = 4, normalisation: str = "reference",
-                 correction: str = "none", tol: float = 5e-5, max_iterations: int = 300,
-                 backend: str | None = None) -> Reduction:
-    """Full GHM model -> dynamic condensation -> complex modal truncation.
+                 correction: str = "none", method: str = "modal",
+                 tol: float = DEFAULT_TOLERANCE, max_iterations: int = DEFAULT_MAX_ITERATIONS,
+                 keep_internal: bool = False, backend: str | None = None) -> Reduction:
+    """Full GHM model -> its modes -> complex modal truncation (or the paper's route).
 
     Parameters
     ----------
@@ -78,50 +156,89 @@ def reduce_model(config: BeamConfig, n_modes: int = 4, normalisation: str = "ref
     correction : {"none", "static", "creep"}
         ``"none"``: pure truncation (the paper's method); ``"static"``: ``D`` matches the
         full model's DC gain; ``"creep"``: also retain the slow creep modes.
+    method : {"modal", "condensation"}
+        Reduction route (module docstring).
     tol, max_iterations : float, int
-        Condensation tolerance on the retained modes and its iteration limit.
+        Condensation tolerance on the retained modes and its iteration limit
+        (``"condensation"`` only).
+    keep_internal : bool
+        Retain GHM-internal oscillatory modes too (``"modal"`` only); by default they are
+        skipped and listed in the metadata.
     backend : {"numpy", "c"}, optional
 
     Returns
     -------
     Reduction
     """
-    if correction not in CORRECTIONS:
-        raise ModelError(f"correction: unknown {correction!r} "
-                         f"(choose from {', '.join(CORRECTIONS)})")
+    one_of("correction", correction, CORRECTIONS)
+    one_of("method", method, REDUCTIONS)
     full = build_model(config, backend=backend)
-    modes = full_modes(full)
-    condensed = condense_dissipation_coordinates(full, n_modes=n_modes, tol=tol,
-                                                 max_iterations=max_iterations,
-                                                 reference=modes)
-    ss = condensed_state_space(condensed)
-    dc = full_state_space(full).dc_gain() if correction != "none" else None
-    reduced = modal_truncation(ss, n_modes, normalisation=normalisation,
-                               static_correction=correction != "none",
-                               creep_modes=correction == "creep", dc_gain=dc)
+    modes = model_modes(full, n_modes, keep_internal=keep_internal,
+                        creep=correction == "creep")
+    retained = modes.first(n_modes)
+    condensed = None
+    if method == "modal":
+        reduced = truncate_modes(full, modes, n_modes, normalisation=normalisation,
+                                 static_correction=correction != "none",
+                                 creep_modes=correction == "creep")
+    else:
+        condensed = condense_dissipation_coordinates(full, n_modes=n_modes, tol=tol,
+                                                     max_iterations=max_iterations,
+                                                     reference=modes.as_result())
+        dc = (static_tip_gain(full, full_model_inputs(full)) if correction != "none"
+              else None)
+        reduced = modal_truncation(condensed_state_space(condensed), n_modes,
+                                   normalisation=normalisation,
+                                   static_correction=correction != "none",
+                                   creep_modes=correction == "creep", dc_gain=dc)
+    meta = _metadata(config, full, retained, condensed, method, n_modes, normalisation,
+                     correction, tol, reduced)
+    reduced = dataclasses.replace(
+        reduced, metadata=meta,
+        voltage_ratings_v=tuple(p.piezo.voltage_rating_v for p in config.patches))
+    return Reduction(full, modes, condensed, reduced, method)
+
+
+def _metadata(config, full, retained: ModeSet, condensed, method, n_modes, normalisation,
+              correction, tol, reduced) -> dict:
+    ref = retained.as_result()
     meta = {
         "config_source": config.source,
         "config": _plain(asdict(config)),
         "n_modes": int(n_modes),
+        "method": method,
         "normalisation": normalisation,
         "correction": correction,
         "reference_displacement_m": REFERENCE_DISPLACEMENT_M,
         "reference_voltage_v": REFERENCE_VOLTAGE_V,
-        "condensation": {
+        "full_model": {"n_physical": full.n_physical, "n_dissipation": full.n_dissipation,
+                       "solver": retained.solver,
+                       "frequencies_hz": ref.frequencies_hz.tolist(),
+                       "damping_ratios": ref.damping_ratios.tolist(),
+                       "skipped_internal_modes": [
+                           {"frequency_hz": float(abs(l) / 2 / np.pi),
+                            "damping_ratio": float(-l.real / abs(l)),
+                            "physical_share": float(s)}
+                           for l, s in zip(retained.internal_eigenvalues,
+                                           retained.internal_shares)]},
+        "errors_against_full_model": {
+            "frequency": _relative_error(reduced.frequencies_hz, ref.frequencies_hz),
+            "damping": _relative_error(reduced.damping_ratios, ref.damping_ratios)},
+    }
+    if condensed is not None:
+        meta["condensation"] = {
             "iterations": condensed.iterations, "tol": tol,
             "frequency_error": condensed.frequency_error,
             "damping_error": condensed.damping_error,
             "guyan_frequency_error": condensed.guyan.frequency_error,
             "guyan_damping_error": condensed.guyan.damping_error,
-        },
-        "full_model": {"n_physical": full.n_physical, "n_dissipation": full.n_dissipation,
-                       "frequencies_hz": modes.frequencies_hz[:n_modes].tolist(),
-                       "damping_ratios": modes.damping_ratios[:n_modes].tolist()},
-    }
-    reduced = dataclasses.replace(
-        reduced, metadata=meta,
-        voltage_ratings_v=tuple(p.piezo.voltage_rating_v for p in config.patches))
-    return Reduction(full, modes, condensed, ss, reduced)
+        }
+    return meta
+
+
+def _relative_error(ours: np.ndarray, reference: np.ndarray) -> float:
+    scale = np.where(np.abs(reference) > 0, np.abs(reference), 1.0)
+    return float(np.max(np.abs(ours - reference) / scale))
 
 
 def _plain(value):

@@ -136,8 +136,8 @@ def _run(folder: Path, seed, settings, budget, progress, log) -> dict:
 
     # -- Table 2, condensation and truncation -------------------------------------------
     log("models: full GHM, condensation, truncation")
-    red = {s: reduce_model(paper_config(s)) for s in STRUCTURES}
-    corrected = {s: {c: reduce_model(paper_config(s), correction=c)
+    red = {s: reduce_model(paper_config(s), method="condensation") for s in STRUCTURES}
+    corrected = {s: {c: reduce_model(paper_config(s), correction=c, method="condensation")
                      for c in ("static", "creep")} for s in STRUCTURES}
     table2, condensation, truncation = {}, {}, {}
     for s in STRUCTURES:

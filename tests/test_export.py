@@ -59,7 +59,7 @@ def test_cli_reduce_writes_a_loadable_model(tmp_path, capsys):
     summary = json.loads(capsys.readouterr().out)
     model = load_model(out)
     np.testing.assert_allclose(model.frequencies_hz, summary["frequencies_hz"])
-    assert summary["controllable"] and summary["condensation"]["iterations"] > 0
+    assert summary["controllable"] and summary["method"] == "modal"
 
 
 def test_cli_reduce_bad_output_folder(tmp_path, capsys):

@@ -85,7 +85,7 @@ def test_max_element_length_caps_every_element():
 def test_off_grid_patch_converges_to_the_fine_mesh():
     # Reference: the same beam on a much finer conforming mesh (h-convergence).
     def freqs(n):
-        return acld.full_modes(acld.build_model(_structure1_with(0.07, elements=n))).first(
+        return acld.full_modes(acld.build_model(_structure1_with(0.07, elements=n)), 4).first(
             4).frequencies_hz
 
     fine = freqs(256)

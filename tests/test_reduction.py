@@ -2,8 +2,13 @@
 
 from __future__ import annotations
 
+import dataclasses
+import re
+import time
+
 import numpy as np
 import pytest
+import scipy.linalg as sla
 
 import acld
 from acld.condense import condense_dissipation_coordinates
@@ -11,25 +16,77 @@ from acld.controllability import check_controllability, require_controllable
 from acld.models import StateSpaceModel
 from acld.statespace import (condensed_state_space, frequency_response,
                              full_state_space)
+from acld.config import GHMTerm
 from acld.truncate import REFERENCE_DISPLACEMENT_M, modal_truncation
 
 STRUCTURES = ("structure1", "structure2", "structure3")
 
 
+def _with_patch(start=0.0654, length=0.0654, terms=None, elements=8, cfg=None):
+    cfg = cfg or acld.paper_config("structure1")
+    patch = cfg.patches[0]
+    vem = patch.viscoelastic if terms is None else dataclasses.replace(
+        patch.viscoelastic, ghm=tuple(GHMTerm(*t) for t in terms))
+    return dataclasses.replace(cfg, elements=elements, patches=(
+        dataclasses.replace(patch, start=start, length=length, viscoelastic=vem),))
+
+
+def two_term_root_beam():
+    """A beam the paper never printed: a root patch with a two-term GHM layer."""
+    return _with_patch(start=0.0, terms=[(6.0, 4.0, 1e4), (2.0, 1.5, 2e3)])
+
+
+def two_patch_three_term_beam():
+    """Two patches, one off the uniform grid, with a three-term and a one-term layer."""
+    cfg = _with_patch(start=0.03, length=0.06, terms=[(6.0, 4.0, 1e4), (2.0, 1.5, 2e3),
+                                                     (0.5, 2.5, 5e4)], elements=10)
+    second = dataclasses.replace(acld.paper_config("structure3").patches[0], start=0.17,
+                                 length=0.05)
+    return dataclasses.replace(cfg, patches=cfg.patches + (second,))
+
+
 @pytest.fixture(scope="module")
 def reductions():
-    return {name: acld.reduce_model(acld.paper_config(name)) for name in STRUCTURES}
+    """The paper's route (condensation, then truncation) on the paper's beams."""
+    return {name: acld.reduce_model(acld.paper_config(name), method="condensation")
+            for name in STRUCTURES}
+
+
+def pencil_modes(model, n):
+    """Independent reference: QZ on the linearised pencil of the assembled matrices,
+    ``[[0, I], [-K, -D]] v = l [[I, 0], [0, M]] v``, lowest ``n`` with Im > 0. The DOFs
+    are first scaled to a unit stiffness diagonal: unscaled (K ~ 1e9, M ~ 1e-4), QZ's
+    normwise backward error moves the first mode of a root patch by 5e-8."""
+    m, d, k = (a.toarray() for a in (model.mass, model.damping, model.stiffness))
+    s = 1.0 / np.sqrt(np.diag(k))
+    m, d, k = (s[:, None] * a * s[None, :] for a in (m, d, k))
+    size = m.shape[0]
+    eye, zero = np.eye(size), np.zeros((size, size))
+    lam = sla.eigvals(np.block([[zero, eye], [-k, -d]]), np.block([[eye, zero], [zero, m]]))
+    osc = lam[lam.imag > 1e-9 * np.abs(lam)]
+    return osc[np.argsort(np.abs(osc))][:n]
 
 
 @pytest.mark.parametrize("name", STRUCTURES)
 def test_condensed_modes_within_1e4_of_full_model(reductions, name):
-    # Second method: eigenvalues of the full (uncondensed) GHM model.
+    # The condensed matrices' modes by an independent dense solve in the test, against
+    # the full model's pencil (QZ): the reported error must be what these give.
     red = reductions[name]
-    full = red.full_modes.first(4)
-    cond = red.condensed.modes.first(4)
-    np.testing.assert_allclose(cond.frequencies_hz, full.frequencies_hz, rtol=1e-4)
-    np.testing.assert_allclose(cond.damping_ratios, full.damping_ratios, rtol=1e-4)
-    assert red.condensed.iterations >= 1
+    c = red.condensed
+    ref = pencil_modes(red.full, 4)
+    lam = sla.eigvals(np.block([[np.zeros_like(c.mass), np.eye(len(c.mass))],
+                                [-c.stiffness, -c.damping]]),
+                      np.block([[np.eye(len(c.mass)), np.zeros_like(c.mass)],
+                                [np.zeros_like(c.mass), c.mass]]))
+    lam = lam[lam.imag > 0]
+    lam = lam[np.argsort(np.abs(lam))][:4]
+    f_err = np.max(np.abs(np.abs(lam) / np.abs(ref) - 1))
+    z_err = np.max(np.abs((lam.real / np.abs(lam)) / (ref.real / np.abs(ref)) - 1))
+    # Measured: frequencies within 4e-7 and damping ratios within 3.3e-4 by QZ, while the
+    # code's own solve reports 5e-5: the condensed pencil fixes its eigenvalues only to
+    # about 1e-6 of |lambda|, which is 4e-4 of a 0.25% damping ratio.
+    assert f_err < 2e-6 and z_err < 1e-3
+    assert c.frequency_error < 2e-6 and c.damping_error <= 5e-5  # what it reports
 
 
 @pytest.mark.parametrize("name", STRUCTURES)
@@ -46,6 +103,19 @@ def test_condensation_that_does_not_converge_is_reported(paper_models):
                                          max_iterations=2)
 
 
+@pytest.mark.parametrize("beam", ["two_terms", "root_patch"])
+def test_condensation_stagnation_is_detected_early_and_names_the_modal_route(beam):
+    # The issue's cases: 16 of 17 multi-term beams and the root patch ran 300 dense
+    # iterations (50-127 s) before failing. Now: a few tens of iterations.
+    cfg = two_term_root_beam() if beam == "two_terms" else _with_patch(start=0.0)
+    start = time.perf_counter()
+    with pytest.raises(acld.NumericalError, match=r"stagnates after (\d+) iterations.*like "
+                                                  r"1/iteration.*--method modal") as info:
+        acld.reduce_model(cfg, method="condensation")
+    iterations = int(re.search(r"after (\d+) iterations", str(info.value)).group(1))
+    assert iterations < 100 and time.perf_counter() - start < 10.0
+
+
 def test_condensation_rejects_bad_tolerance(paper_models):
     with pytest.raises(acld.ModelError, match="tol: must be positive"):
         condense_dissipation_coordinates(paper_models["structure1"], tol=-1.0)
@@ -55,23 +125,40 @@ def _frf(model, f):
     return frequency_response(model.a, model.b, model.c, model.d, f)[:, 0, 0]
 
 
+def _frf_all(model, f):
+    return frequency_response(model.a, model.b, model.c, model.d, f)
+
+
+@pytest.mark.parametrize("method", ["modal", "condensation"])
 @pytest.mark.parametrize("name", STRUCTURES)
-def test_truncated_frf_at_resonances_within_12_percent(reductions, name):
-    red = reductions[name]
+def test_truncated_frf_at_resonances_within_3_percent(name, method):
+    # Measured: at most 2.0% (structure 2, mode 2) on either route; the rest is the
+    # truncated modes' share at each resonance.
+    red = acld.reduce_model(acld.paper_config(name), method=method)
     full = full_state_space(red.full)
     f_res = red.full_modes.first(4).frequencies_hz
     err = np.abs(_frf(red.reduced, f_res) / _frf(full, f_res) - 1)
-    assert np.all(err < 0.12), err
+    assert np.all(err < 0.03), err
 
 
+@pytest.mark.parametrize("method", ["modal", "condensation"])
 @pytest.mark.parametrize("name", STRUCTURES)
-def test_static_correction_matches_the_full_dc_gain(name):
-    red = acld.reduce_model(acld.paper_config(name), correction="static")
-    full = full_state_space(red.full)
-    dc_full = full.dc_gain()[0]
-    dc_red = red.reduced.d[0] - red.reduced.c[0] @ np.linalg.solve(red.reduced.a,
-                                                                    red.reduced.b)
-    np.testing.assert_allclose(dc_red, dc_full, rtol=1e-9)
+def test_static_correction_matches_the_full_frf_near_dc(name, method):
+    # Reference: the full GHM model's frequency response at 1e-4 Hz, solved densely in
+    # the test (not the code's sparse K^-1 F).
+    red = acld.reduce_model(acld.paper_config(name), correction="static", method=method)
+    model = red.full
+    m, d, k = (a.toarray() for a in (model.mass, model.damping, model.stiffness))
+    f = np.zeros((model.n_total, red.reduced.b.shape[1]))
+    f[:, :-1] = model.piezo_force
+    f[model.tip_dof, -1] = 1.0
+    w = 2 * np.pi * 1e-4
+    tip = np.linalg.solve(-w * w * m + 1j * w * d + k, f)[model.tip_dof]
+    # The static part (real) is matched; the quadrature part, 1e-6 of it at 1e-4 Hz, is
+    # the slow creep dynamics a constant D cannot carry.
+    got = _frf_all(red.reduced, [1e-4])[0, 0]
+    np.testing.assert_allclose(got.real, tip.real, rtol=1e-8)
+    np.testing.assert_allclose(got, tip, rtol=5e-6)
 
 
 @pytest.mark.parametrize("name", STRUCTURES)
@@ -166,3 +253,108 @@ def test_condensed_state_space_has_the_condensed_eigenvalues(reductions):
     want = red.condensed.modes.eigenvalues
     got = osc[np.argsort(np.abs(osc))][:4]
     np.testing.assert_allclose(got, want[:4], rtol=1e-9)
+
+
+# -- The default route: truncation of the full model's own modes ------------------------
+
+@pytest.mark.parametrize("beam", ["two_terms", "two_patches"])
+def test_modal_route_keeps_the_full_models_modes(beam):
+    # Reference: QZ on the linearised pencil of the assembled matrices (in the test).
+    cfg = two_term_root_beam() if beam == "two_terms" else two_patch_three_term_beam()
+    red = acld.reduce_model(cfg, n_modes=4)
+    ref = pencil_modes(red.full, 4)
+    np.testing.assert_allclose(red.reduced.eigenvalues, ref, rtol=1e-8)
+    lam = np.linalg.eigvals(red.reduced.a)
+    lam = np.sort_complex(lam[lam.imag > 0])
+    np.testing.assert_allclose(lam[np.argsort(np.abs(lam))], ref, rtol=1e-8)
+    assert red.reduced.n_voltages == len(cfg.patches)
+
+
+def test_modal_filter_maps_the_full_state_to_the_reduced_one():
+    # T A = A_r T and T B = B_r: the reduced states are exact functionals of the full one.
+    red = acld.reduce_model(two_patch_three_term_beam(), n_modes=4)
+    full = full_state_space(red.full)
+    t = red.reduced.modal_filter
+    np.testing.assert_allclose(t @ full.a, red.reduced.a @ t, rtol=0,
+                               atol=1e-7 * np.abs(red.reduced.a @ t).max())
+    np.testing.assert_allclose(t @ full.b, red.reduced.b, rtol=0,
+                               atol=1e-9 * np.abs(red.reduced.b).max())
+
+
+def test_dense_and_sparse_routes_agree():
+    from acld.pipeline import model_modes
+
+    model = acld.build_model(_with_patch(start=0.0, length=0.2616, elements=60,
+                                         terms=[(6.0, 4.0, 1e4), (2.0, 1.5, 2e3)]))
+    dense = model_modes(model, 6, method="dense").first(6)
+    sparse = model_modes(model, 6, method="sparse").first(6)
+    assert dense.solver == "dense" and sparse.solver == "sparse"
+    np.testing.assert_allclose(sparse.eigenvalues, dense.eigenvalues, rtol=1e-9)
+    # Eigenvectors agree up to sign (both normalised phi^T (2 l M + D) phi = 1).
+    for j in range(6):
+        a, b = dense.vectors[:, j], sparse.vectors[:, j]
+        sign = np.sign((np.conj(a) @ b).real)
+        np.testing.assert_allclose(sign * b, a, rtol=0, atol=1e-6 * np.abs(a).max())
+
+
+def internal_mode_beam(zeta=0.05):
+    """A lightly damped extra GHM term at 300 Hz: an internal oscillation of the
+    dissipation coordinates between the second and third structural modes."""
+    return _with_patch(terms=[(6.0, 4.0, 1e4), (0.5, zeta, 2 * np.pi * 300.0)])
+
+
+def test_ghm_internal_modes_are_skipped_listed_and_kept_on_request():
+    cfg = internal_mode_beam()
+    red = acld.reduce_model(cfg, n_modes=4)
+    skipped = red.reduced.metadata["full_model"]["skipped_internal_modes"]
+    assert skipped and all(s["physical_share"] < 0.5 for s in skipped)
+    # Reference: the pencil (QZ) has the skipped eigenvalue among its lowest ones.
+    ref = pencil_modes(red.full, 8)
+    internal = [s["frequency_hz"] for s in skipped if s["frequency_hz"] < 440]
+    assert internal and any(abs(abs(z) / 2 / np.pi / f - 1) < 1e-8 for f in internal
+                            for z in ref)
+    assert np.all(np.diff(red.reduced.frequencies_hz) > 0)
+    assert not np.any(np.isclose(red.reduced.frequencies_hz[:, None], internal, rtol=1e-8))
+    kept = acld.reduce_model(cfg, n_modes=4, keep_internal=True)
+    assert np.any(np.isclose(kept.reduced.frequencies_hz[:, None], internal, rtol=1e-8))
+
+
+def test_memory_estimate_refuses_before_allocating(monkeypatch, capsys):
+    from acld import spectrum
+    from acld.cli import main
+
+    monkeypatch.setattr(spectrum, "MEMORY_LIMIT_BYTES", 10**5)
+    with pytest.raises(acld.ModelError, match=r"would need about .* \(limit 0.1 MiB\)"):
+        acld.reduce_model(acld.paper_config("structure1"))
+    assert main(["modes", "--paper", "structure1"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "would need about" in err
+
+
+def test_negative_damping_is_a_numerical_failure():
+    from acld.spectrum import lowest_modes
+
+    model = acld.build_model(acld.paper_config("structure1"))
+    with pytest.raises(acld.NumericalError, match="impossible for a passive structure"):
+        lowest_modes(model.mass, -model.damping, model.stiffness, model.n_physical, 4)
+
+
+@pytest.mark.slow
+def test_fine_meshes_converge_monotonically_to_1e6():
+    # The issue's 2000-element case: fully treated, two GHM terms. Before the
+    # cancellation-free refinement, mode 1 was off by 1.6e-3 at 2000 elements.
+    from acld.pipeline import model_modes
+
+    def first(n):
+        cfg = _with_patch(start=0.0, length=0.2616, elements=n,
+                          terms=[(6.0, 4.0, 1e4), (2.0, 1.5, 2e3)])
+        return model_modes(acld.build_model(cfg), 4).first(4).as_result()
+
+    runs = {n: first(n) for n in (250, 500, 1000, 2000)}
+    f1 = [runs[n].frequencies_hz[0] for n in (250, 500, 1000, 2000)]
+    assert all(b < a for a, b in zip(f1, f1[1:])), f1  # conforming: from above
+    # Richardson: the h^4 error of 2000 elements is (f(1000) - f(2000)) / 15.
+    converged = f1[-1] - (f1[-2] - f1[-1]) / 15
+    assert abs(f1[-1] / converged - 1) < 1e-6
+    np.testing.assert_allclose(runs[2000].frequencies_hz, runs[1000].frequencies_hz, rtol=1e-5)
+    np.testing.assert_allclose(runs[2000].damping_ratios, runs[1000].damping_ratios, rtol=1e-3)
