@@ -19,13 +19,54 @@ The element kernels are generated from a SymPy derivation (``codegen/``) into
 
 from __future__ import annotations
 
-from .assemble import StructuralMatrices, assemble
-from .config import BeamConfig, load_config, loads_config, paper_config, parse_config
-from .errors import AcldError, ConfigError, ModelError, NumericalError, OutputError
-from .ghm import GHMModel, build_ghm
-from .mesh import Mesh, build_mesh
-from .modal import ModalResult, modal_analysis
-from .pipeline import Reduction, build_model, full_modes, reduce_model  # noqa: F401
+import importlib
+import sys
+import types
+
+# The stages are imported on first use (PEP 562), so that ``acld --help`` and
+# ``acld --version`` cost no NumPy/SciPy import; ``from acld import build_model`` and
+# ``acld.build_model`` work as before.
+_LAZY = {
+    "StructuralMatrices": "assemble", "assemble": "assemble",
+    "BeamConfig": "config", "load_config": "config", "loads_config": "config",
+    "paper_config": "config", "parse_config": "config",
+    "AcldError": "errors", "ConfigError": "errors", "ModelError": "errors",
+    "NumericalError": "errors", "OutputError": "errors",
+    "GHMModel": "ghm", "build_ghm": "ghm",
+    "Mesh": "mesh", "build_mesh": "mesh",
+    "ModalResult": "modal", "modal_analysis": "modal",
+    "Reduction": "pipeline", "build_model": "pipeline", "full_modes": "pipeline",
+    "reduce_model": "pipeline",
+}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        value = getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
+
+class _Package(types.ModuleType):
+    """The ``acld`` package object.
+
+    Importing a submodule binds it on its package; where a public function has its
+    module's name (``acld.assemble``), the function is kept, as an eager
+    ``from .assemble import assemble`` would.
+    """
+
+    def __setattr__(self, name, value):
+        if isinstance(value, types.ModuleType) and name in _LAZY and hasattr(value, name):
+            value = getattr(value, name)
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package
 
 
 def lqr(a, b, q, r, method: str = "scipy"):
