@@ -1,18 +1,119 @@
 """The ``acld`` command line.
 
-Every :class:`acld.errors.AcldError` becomes one line on stderr and exit code 2; the
-heavy optional imports happen only in the commands that need them.
+Conventions, the same for every command:
+
+- Parse first, import what the command needs: :func:`main` builds the arguments of the
+  selected command only, so ``acld --help`` and ``acld --version`` import no NumPy/SciPy.
+- Every option's help gives its unit, and its default (read from the library's own
+  definitions, never restated here).
+- Every argument and output path is checked before any work (:func:`check_arguments`).
+- Every :class:`acld.errors.AcldError` and every usage error is one line on stderr,
+  ``acld: error: ...``, exit code 2. Ctrl-C exits 130 and SIGTERM 143, each with one line,
+  after the same cleanup (``finally`` blocks, worker pools, temporary folders): SIGTERM is
+  raised as :class:`Terminated`. A closed stdout (``acld ... | head``) is quiet.
+- JSON output is strict (:func:`acld.files.dumps_json`: ``null`` for inf/nan).
+- The output flag is ``--output`` everywhere (``--out`` is accepted too).
+
+Adding a command: write ``_NAME_arguments(parser)`` and ``_NAME(args)``, add one line to
+:data:`COMMANDS`, and a rule to :func:`check_arguments` for a new kind of option.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
+import inspect
+import os
+import signal
 import sys
+import threading
 
-from .errors import AcldError, ConfigError
+from .errors import AcldError, ConfigError, ModelError
 
 EXIT_USAGE = 2
+#: Exit codes of a run stopped by Ctrl-C (SIGINT) and by SIGTERM: 128 + the signal number.
+EXIT_INTERRUPTED = 128 + signal.SIGINT
+EXIT_TERMINATED = 128 + signal.SIGTERM
+
+#: File endings accepted for ``reduce --output`` (the model) and ``--bode`` (the figure).
+MODEL_SUFFIXES = (".npz",)
+FIGURE_SUFFIXES = (".png",)
+#: Simulated time of ``acld lqr`` (s): long enough for the open loop to settle.
+LQR_DURATION_S = 2.0
+#: ``R`` of ``acld lqr``: the voltage weight in units of V_ref.
+LQR_R = 0.01
+#: Most samples a simulation may take (100 s at 10 kHz): each costs a state vector of
+#: memory and one matrix product.
+MAX_SIMULATION_SAMPLES = 1_000_000
+#: Bounds on the sizes of a run, far beyond any useful one, so that a typing slip
+#: (``--particles 3000000``) is refused instead of exhausting memory or time.
+MAX_CONDENSATION_ITERATIONS = 100_000
+MAX_PSO_PARTICLES = 10_000
+MAX_PSO_ITERATIONS = 10_000
+MAX_EVALUATIONS = 1_000_000
+
+
+class Terminated(BaseException):
+    """SIGTERM, raised in the main thread as Ctrl-C raises :class:`KeyboardInterrupt`.
+
+    A ``BaseException`` like ``KeyboardInterrupt``, so that ``except Exception`` does not
+    swallow it and every ``finally`` block and context manager on the way out runs.
+    """
+
+
+def _default(function, parameter: str):
+    """The library's default of ``function``'s ``parameter`` (one definition)."""
+    return inspect.signature(function).parameters[parameter].default
+
+
+class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Shows ``(default: X)`` where there is a default worth showing."""
+
+    def _get_help_string(self, action):
+        if action.default is None or action.default is False \
+                or action.default is argparse.SUPPRESS:
+            return action.help
+        return super()._get_help_string(action)
+
+
+class _Parser(argparse.ArgumentParser):
+    """Usage errors as one line, like every other error of the command line."""
+
+    def error(self, message):
+        self.exit(EXIT_USAGE, f"acld: error: {message} (see `{self.prog} --help`)\n")
+
+
+# -- shared arguments ---------------------------------------------------------------------
+
+def _model_arguments(p) -> None:
+    from .config import PAPER_CONFIGS
+    from .kernels import BACKENDS
+
+    p.add_argument("config", nargs="?", help="TOML configuration file (SI units)")
+    p.add_argument("--paper", choices=PAPER_CONFIGS, help="use a shipped paper beam instead")
+    p.add_argument("--backend", choices=BACKENDS, default=None,
+                   help="element kernels (default: c when built, else numpy)")
+
+
+def _reduction_arguments(p) -> None:
+    from .pipeline import reduce_model
+
+    p.add_argument("--tol", type=float, default=_default(reduce_model, "tol"),
+                   help="condensation tolerance: largest relative error of the retained "
+                        "modes' frequencies and damping ratios (-)")
+    p.add_argument("--max-iterations", type=int,
+                   default=_default(reduce_model, "max_iterations"),
+                   help="condensation iterations (Eq. 26) before giving up (-)")
+
+
+def _modes_argument(p, what: str) -> None:
+    from .pipeline import reduce_model
+
+    p.add_argument("--modes", type=int, default=_default(reduce_model, "n_modes"),
+                   help=f"{what} (-)")
+
+
+def _json_argument(p) -> None:
+    p.add_argument("--json", action="store_true", help="one JSON object on stdout")
 
 
 def _load(args) -> tuple[str, object]:
@@ -25,6 +126,23 @@ def _load(args) -> tuple[str, object]:
     if not args.config:
         raise ConfigError("CONFIG", "a configuration file or --paper NAME is required")
     return args.config, load_config(args.config)
+
+
+def _print_json(value) -> None:
+    from .files import dumps_json
+
+    print(dumps_json(value))
+
+
+# -- modes ----------------------------------------------------------------------------------
+
+def _modes_arguments(p) -> None:
+    _model_arguments(p)
+    _modes_argument(p, "number of modes")
+    p.add_argument("--model", choices=("full", "condensed"), default="full",
+                   help="full GHM model or the dynamically condensed one")
+    _json_argument(p)
+    _reduction_arguments(p)
 
 
 def _modes(args) -> int:
@@ -54,13 +172,12 @@ def _modes(args) -> int:
         what = (f"full GHM model, {model.n_physical} physical DOFs + "
                 f"{model.n_dissipation} dissipation coordinates")
     if args.json:
-        print(json.dumps({
+        _print_json({
             "config": name, "model": args.model, "n_states": n_states,
             "n_physical": model.n_physical, "n_dissipation": model.n_dissipation,
-            "frequencies_hz": modes.frequencies_hz.tolist(),
-            "damping_ratios": modes.damping_ratios.tolist(),
-            "creep_rates": modes.creep_rates.tolist(), **extra,
-        }))
+            "frequencies_hz": modes.frequencies_hz, "damping_ratios": modes.damping_ratios,
+            "creep_rates": modes.creep_rates, **extra,
+        })
         return 0
     print(f"{name}: {what}")
     print(f"{'mode':>4}  {'frequency (Hz)':>15}  {'damping ratio (%)':>18}")
@@ -78,6 +195,29 @@ def _modes(args) -> int:
     return 0
 
 
+# -- reduce ---------------------------------------------------------------------------------
+
+def _reduce_arguments(p) -> None:
+    from .pipeline import CORRECTIONS, reduce_model
+    from .truncate import NORMALISATIONS
+
+    _model_arguments(p)
+    _modes_argument(p, "retained modes")
+    p.add_argument("--output", "--out", dest="output",
+                   help=f"write the model to this file ({', '.join(MODEL_SUFFIXES)})")
+    p.add_argument("--normalisation", choices=NORMALISATIONS,
+                   default=_default(reduce_model, "normalisation"),
+                   help="scaling of the modal states")
+    p.add_argument("--correction", choices=CORRECTIONS,
+                   default=_default(reduce_model, "correction"),
+                   help="quasi-static correction of the truncation")
+    p.add_argument("--bode", help="write a Bode plot (full vs reduced, voltage to tip "
+                                  f"displacement in m/V) to this file "
+                                  f"({', '.join(FIGURE_SUFFIXES)})")
+    _json_argument(p)
+    _reduction_arguments(p)
+
+
 def _reduce(args) -> int:
     from . import reduce_model
     from .controllability import check_controllability
@@ -89,22 +229,22 @@ def _reduce(args) -> int:
                        max_iterations=args.max_iterations, backend=args.backend)
     model = red.reduced
     report = check_controllability(model)
-    if args.output:
+    if args.output is not None:
         save_model(model, args.output)
-    if args.bode:
+    if args.bode is not None:
         _bode_figure(red, args.bode, name)
     summary = {
-        "config": name, "output": str(args.output) if args.output else None,
-        "n_states": model.a.shape[0], "frequencies_hz": model.frequencies_hz.tolist(),
-        "damping_ratios": model.damping_ratios.tolist(),
+        "config": name, "output": args.output,
+        "n_states": model.a.shape[0], "frequencies_hz": model.frequencies_hz,
+        "damping_ratios": model.damping_ratios,
         "condensation": model.metadata["condensation"],
         "controllable": not report.uncontrollable, "observable": not report.unobservable,
         "uncontrollable_modes": list(report.uncontrollable),
         "unobservable_modes": list(report.unobservable),
-        "gramian_diagonal": report.gramian.tolist(),
+        "gramian_diagonal": report.gramian,
     }
     if args.json:
-        print(json.dumps(summary))
+        _print_json(summary)
     else:
         c = summary["condensation"]
         print(f"{name}: {model.n_modes}-mode model, {model.a.shape[0]} states "
@@ -114,7 +254,7 @@ def _reduce(args) -> int:
         for i, (f, z, g) in enumerate(zip(model.frequencies_hz, model.damping_ratios,
                                           report.gramian), 1):
             print(f"  mode {i}: {f:10.3f} Hz  damping {100 * z:8.4f}%  gramian {g:.3e}")
-        if args.output:
+        if args.output is not None:
             print(f"wrote {args.output}")
     for kind, modes in (("uncontrollable", report.uncontrollable),
                         ("unobservable", report.unobservable)):
@@ -139,6 +279,28 @@ def _bode_figure(red, path, name) -> None:
               f"{name}: voltage to tip displacement", path, model.frequencies_hz)
 
 
+# -- lqr ------------------------------------------------------------------------------------
+
+def _lqr_arguments(p) -> None:
+    from .control import METHODS, lqr
+    from .truncate import REFERENCE_VOLTAGE_V
+
+    _model_arguments(p)
+    _modes_argument(p, "retained modes")
+    p.add_argument("--q", default="1",
+                   help="Q diagonal on the scaled modal states: one value or one per state "
+                        "(-, >= 0)")
+    p.add_argument("--r", type=float, default=LQR_R,
+                   help=f"R: weight of the voltage in units of V_ref = "
+                        f"{REFERENCE_VOLTAGE_V:g} V (-, > 0)")
+    p.add_argument("--method", choices=METHODS, default=_default(lqr, "method"),
+                   help="Riccati solver")
+    p.add_argument("--duration", type=float, default=LQR_DURATION_S,
+                   help="simulated time of the free vibration (s)")
+    _json_argument(p)
+    _reduction_arguments(p)
+
+
 def _lqr(args) -> int:
     import numpy as np
 
@@ -159,47 +321,63 @@ def _lqr(args) -> int:
     closed = free_vibration(model, k, duration=args.duration)
     dt = closed.dt
     result = {
-        "config": name, "method": args.method, "q": q.tolist(), "r": args.r,
-        "gain_v_per_state": k.ravel().tolist(),
-        "closed_loop_frequencies_hz": freq.tolist(), "closed_loop_damping_ratios": zeta.tolist(),
-        "open_loop_damping_ratios": model.damping_ratios.tolist(),
+        "config": name, "method": args.method, "q": q, "r": args.r,
+        "gain_v_per_state": k.ravel(),
+        "closed_loop_frequencies_hz": freq, "closed_loop_damping_ratios": zeta,
+        "open_loop_damping_ratios": model.damping_ratios,
         "settling_time_s": {"open": settling_time(open_resp.time_s, open_resp.tip_displacement_m),
                             "closed": settling_time(closed.time_s, closed.tip_displacement_m)},
         "peak_voltage_v": float(np.abs(closed.voltage_v).max()),
         "rms_voltage_v": float(np.sqrt(np.mean(closed.voltage_v ** 2))),
         "control_energy_v2s": float(np.sum(closed.voltage_v ** 2) * dt),
-        "tip_load_n": 1.0, "duration_s": args.duration,
+        "tip_load_n": _default(free_vibration, "tip_force_n"), "duration_s": args.duration,
     }
     if args.json:
-        print(json.dumps(result))
+        _print_json(result)
         return 0
     print(f"{name}: LQR ({args.method}) on the {model.n_modes}-mode model, "
           f"Q = diag({', '.join(f'{v:g}' for v in q)}), R = {args.r:g}")
     for i, (f, z, z0) in enumerate(zip(freq, zeta, model.damping_ratios), 1):
         print(f"  mode {i}: {f:10.3f} Hz  damping {100 * z0:7.4f}% -> {100 * z:7.4f}%")
     st = result["settling_time_s"]
-    print(f"free vibration after a 1 N tip load is released: settling (2%) "
-          f"{st['open']:.3f} s open loop, {st['closed']:.3f} s closed loop")
+    print(f"free vibration after a {result['tip_load_n']:g} N tip load is released: "
+          f"settling (2%) {st['open']:.3f} s open loop, {st['closed']:.3f} s closed loop")
     print(f"voltage: peak {result['peak_voltage_v']:.1f} V, RMS {result['rms_voltage_v']:.1f} V,"
           f" energy {result['control_energy_v2s']:.3g} V^2 s")
     return 0
 
 
-def _weights(text: str, n: int):
-    import numpy as np
-
-    from .errors import ModelError
+def _weight_values(text: str) -> list[float]:
+    """The numbers of ``--q`` (each finite and >= 0), before their count is known."""
+    from .checks import number
 
     try:
         values = [float(v) for v in text.split(",")]
     except ValueError:
-        raise ModelError(f"--q: must be a number or {n} comma-separated numbers, "
+        raise ModelError(f"--q: must be a number or comma-separated numbers, "
                          f"got {text!r}") from None
+    return [number("--q", v, minimum=0.0) for v in values]
+
+
+def _weights(text: str, n: int):
+    import numpy as np
+
+    values = _weight_values(text)
     if len(values) == 1:
         values = values * n
     if len(values) != n:
         raise ModelError(f"--q: needs 1 or {n} values, got {len(values)}")
     return np.array(values)
+
+
+# -- table2 ---------------------------------------------------------------------------------
+
+def _table2_arguments(p) -> None:
+    from .kernels import BACKENDS
+
+    p.add_argument("--backend", choices=BACKENDS, default=None,
+                   help="element kernels (default: c when built, else numpy)")
+    _json_argument(p)
 
 
 def _table2(args) -> int:
@@ -215,8 +393,8 @@ def _table2(args) -> int:
                       "relative_difference": [o / p - 1 for o, p in zip(ours, paper)],
                       "damping_ratios": modes.damping_ratios.tolist()}
     if args.json:
-        print(json.dumps({"table2_full_model": rows, "shi_reference_hz": TABLE2_SHI_HZ,
-                          "present_reference_hz": TABLE2_PRESENT_HZ, "note": SHI_NOTE}))
+        _print_json({"table2_full_model": rows, "shi_reference_hz": TABLE2_SHI_HZ,
+                     "present_reference_hz": TABLE2_PRESENT_HZ, "note": SHI_NOTE})
         return 0
     print("Table 2 (full GHM model): paper vs acld, natural frequencies in Hz")
     print(f"{'structure':<11}{'mode':>5}{'paper':>10}{'acld':>11}{'diff %':>9}"
@@ -231,6 +409,38 @@ def _table2(args) -> int:
     print(f"Shi [10] column {TABLE2_SHI_HZ}, 'Present' {TABLE2_PRESENT_HZ}: not reproduced.")
     print(SHI_NOTE)
     return 0
+
+
+# -- tune -----------------------------------------------------------------------------------
+
+def _tune_arguments(p) -> None:
+    from .objectives import INITIAL_CONDITIONS, OBJECTIVES, make_problem
+    from .tune import METHODS, PSOSettings, pso, tune_casadi
+
+    _model_arguments(p)
+    _modes_argument(p, "retained modes")
+    p.add_argument("--method", choices=METHODS, default="both", help="tuner(s) to run")
+    p.add_argument("--objective", choices=OBJECTIVES,
+                   default=_default(make_problem, "objective"), help="objective to minimise")
+    p.add_argument("--initial", choices=INITIAL_CONDITIONS,
+                   default=_default(make_problem, "initial"),
+                   help="reference initial condition of the objective")
+    p.add_argument("--bounds", type=float, nargs=2,
+                   default=list(_default(make_problem, "bounds")), metavar=("LOWER", "UPPER"),
+                   help="bounds of every weight Q1..Qn, R (-, > 0)")
+    p.add_argument("--seed", type=int, default=_default(pso, "seed"),
+                   help="seed of the random numbers (integer >= 0)")
+    settings = PSOSettings()
+    p.add_argument("--particles", type=int, default=settings.particles,
+                   help="PSO swarm size (-)")
+    p.add_argument("--iterations", type=int, default=settings.iterations,
+                   help="PSO iterations, the initial swarm included (-)")
+    p.add_argument("--evaluations", type=int, default=_default(tune_casadi, "max_evaluations"),
+                   help="CasADi evaluation budget, all starts together (-)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="processes for the PSO (default: the cores, at most 2)")
+    _json_argument(p)
+    _reduction_arguments(p)
 
 
 def _tune(args) -> int:
@@ -255,7 +465,7 @@ def _tune(args) -> int:
     if args.json:
         out = {k: {key: v for key, v in r.as_dict().items() if key != "history"}
                for k, r in runs.items()}
-        print(json.dumps(out[args.method] if args.method != "both" else out))
+        _print_json(out[args.method] if args.method != "both" else out)
         return 0
     print(f"{name}: tuning Q1..Q{model.a.shape[0]} and R, objective {args.objective} "
           f"({args.initial}), bounds {args.bounds[0]:g}..{args.bounds[1]:g}")
@@ -269,127 +479,236 @@ def _tune(args) -> int:
     return 0
 
 
+# -- reproduce ------------------------------------------------------------------------------
+
+def _reproduce_arguments(p) -> None:
+    from .report import reproduce
+
+    p.add_argument("--output", "--out", dest="output", default="out",
+                   help="output folder (created or updated)")
+    p.add_argument("--seed", type=int, default=_default(reproduce, "seed"),
+                   help="seed of the PSO runs and the white noise (integer >= 0)")
+    _json_argument(p)
+
+
 def _reproduce(args) -> int:
     from .report import reproduce
 
     quiet = args.json or not sys.stderr.isatty()
     log = (lambda m: None) if quiet else (lambda m: print(f"... {m}", file=sys.stderr))
-    results = reproduce(args.out, seed=args.seed, progress=not args.json, log=log)
+    results = reproduce(args.output, seed=args.seed, progress=not args.json, log=log)
     if args.json:
-        print(json.dumps({"out": str(args.out), "seconds": results["seconds"],
-                          "claims": results["claims"]}))
+        _print_json({"out": str(args.output), "seconds": results["seconds"],
+                     "claims": results["claims"]})
         return 0
     held = sum(c["holds"] for c in results["claims"])
     worst = max(abs(d) for t in results["table2"].values() for d in t["full_rel"])
-    print(f"wrote {args.out}/report.md, results.json and figures in {results['seconds']:.1f} s")
+    print(f"wrote {args.output}/report.md, results.json and figures in "
+          f"{results['seconds']:.1f} s")
     print(f"Table 2: largest difference {100 * worst:.3f}% of 12 frequencies; "
           f"qualitative claims holding: {held} of {len(results['claims'])}")
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of ``acld`` (exposed for the documentation test)."""
-    from .config import PAPER_CONFIGS
-    from .kernels import BACKENDS
+#: The commands: name -> (one-line help, function adding its arguments, function running it).
+COMMANDS = {
+    "modes": ("natural frequencies and damping ratios", _modes_arguments, _modes),
+    "reduce": ("condensed + truncated modal model (.npz)", _reduce_arguments, _reduce),
+    "lqr": ("LQR on the reduced model and its closed-loop figures", _lqr_arguments, _lqr),
+    "tune": ("tune the LQR weights by PSO and/or CasADi", _tune_arguments, _tune),
+    "reproduce": ("the paper's section 5: report, results, figures", _reproduce_arguments,
+                  _reproduce),
+    "table2": ("the paper's Table 2 against this model", _table2_arguments, _table2),
+}
 
-    parser = argparse.ArgumentParser(prog="acld", description="ACLD cantilever beam models.")
-    sub = parser.add_subparsers(dest="command", required=True)
 
-    def reduction_args(p):
-        p.add_argument("--tol", type=float, default=5e-5,
-                       help="condensation tolerance on the retained modes (default 5e-5)")
-        p.add_argument("--max-iterations", type=int, default=300,
-                       help="condensation iterations before giving up (default 300)")
+# -- checks before any work -----------------------------------------------------------------
 
-    def model_args(p):
-        p.add_argument("config", nargs="?", help="TOML configuration file")
-        p.add_argument("--paper", choices=PAPER_CONFIGS, help="use a shipped paper beam")
-        p.add_argument("--backend", choices=BACKENDS, default=None,
-                       help="element kernels (default: c when built, else numpy)")
+def check_arguments(args: argparse.Namespace) -> None:
+    """Check every argument and output path of a parsed command line, before any work.
 
-    modes = sub.add_parser("modes", help="natural frequencies and damping ratios")
-    model_args(modes)
-    modes.add_argument("--modes", type=int, default=4, help="number of modes (default 4)")
-    modes.add_argument("--model", choices=("full", "condensed"), default="full",
-                       help="full GHM model or the dynamically condensed one")
-    modes.add_argument("--json", action="store_true", help="one JSON object on stdout")
-    reduction_args(modes)
-    modes.set_defaults(run=_modes)
+    Each rule applies to the options of that name, whichever command has them.
 
-    from .pipeline import CORRECTIONS
-    from .truncate import NORMALISATIONS
+    Parameters
+    ----------
+    args : argparse.Namespace
+        As :func:`build_parser` parses it.
 
-    reduce = sub.add_parser("reduce", help="condensed + truncated modal model (.npz)")
-    model_args(reduce)
-    reduce.add_argument("--modes", type=int, default=4, help="retained modes (default 4)")
-    reduce.add_argument("--output", help="write the model to this .npz file")
-    reduce.add_argument("--normalisation", choices=NORMALISATIONS, default="reference")
-    reduce.add_argument("--correction", choices=CORRECTIONS, default="none",
-                        help="quasi-static correction of the truncation (default none)")
-    reduce.add_argument("--bode", help="write a Bode plot (full vs reduced) to this PNG")
-    reduce.add_argument("--json", action="store_true")
-    reduction_args(reduce)
-    reduce.set_defaults(run=_reduce)
+    Raises
+    ------
+    acld.errors.AcldError
+        Naming the option and the rule (``--seed: must be >= 0 (got -1)``).
+    """
+    from . import checks
+    from .files import check_output_path
 
-    lqr = sub.add_parser("lqr", help="LQR on the reduced model and its closed-loop figures")
-    model_args(lqr)
-    lqr.add_argument("--modes", type=int, default=4)
-    lqr.add_argument("--q", default="1", help="Q diagonal: one value or one per state")
-    lqr.add_argument("--r", type=float, default=0.01, help="R (voltage in units of 100 V)")
-    lqr.add_argument("--method", choices=("scipy", "casadi"), default="scipy")
-    lqr.add_argument("--duration", type=float, default=2.0, help="simulated time (s)")
-    lqr.add_argument("--json", action="store_true")
-    reduction_args(lqr)
-    lqr.set_defaults(run=_lqr)
+    given = vars(args)
 
-    from .objectives import INITIAL_CONDITIONS, OBJECTIVES
-    from .tune import METHODS
+    def has(name):
+        return given.get(name) is not None
 
-    tune = sub.add_parser("tune", help="tune the LQR weights by PSO and/or CasADi")
-    model_args(tune)
-    tune.add_argument("--modes", type=int, default=4)
-    tune.add_argument("--method", choices=METHODS, default="both")
-    tune.add_argument("--objective", choices=OBJECTIVES, default="closed_loop")
-    tune.add_argument("--initial", choices=INITIAL_CONDITIONS, default="release",
-                      help="reference initial condition of the objective")
-    tune.add_argument("--bounds", type=float, nargs=2, default=[0.01, 100.0],
-                      metavar=("LOWER", "UPPER"))
-    tune.add_argument("--seed", type=int, default=0)
-    tune.add_argument("--particles", type=int, default=30)
-    tune.add_argument("--iterations", type=int, default=30)
-    tune.add_argument("--evaluations", type=int, default=90, help="CasADi evaluation budget")
-    tune.add_argument("--workers", type=int, default=None,
-                      help="processes for the PSO (default: the cores, at most 2)")
-    tune.add_argument("--json", action="store_true")
-    reduction_args(tune)
-    tune.set_defaults(run=_tune)
+    if has("modes"):
+        checks.integer("--modes", args.modes, minimum=1)
+    if has("tol"):
+        checks.number("--tol", args.tol, positive=True, maximum=1.0)
+    if has("max_iterations"):
+        checks.integer("--max-iterations", args.max_iterations, minimum=0,
+                       maximum=MAX_CONDENSATION_ITERATIONS)
+    if has("seed"):
+        checks.integer("--seed", args.seed, minimum=0)
+    if has("workers"):
+        from .pool import check_workers
 
-    rep = sub.add_parser("reproduce", help="the paper's section 5: report, results, figures")
-    rep.add_argument("--out", default="out", help="output folder (default: out)")
-    rep.add_argument("--seed", type=int, default=0)
-    rep.add_argument("--json", action="store_true")
-    rep.set_defaults(run=_reproduce)
+        check_workers(args.workers, "--workers")
+    if has("particles"):
+        checks.integer("--particles", args.particles, minimum=1, maximum=MAX_PSO_PARTICLES)
+    if has("iterations"):
+        checks.integer("--iterations", args.iterations, minimum=1, maximum=MAX_PSO_ITERATIONS)
+    if has("evaluations"):
+        checks.integer("--evaluations", args.evaluations, minimum=1, maximum=MAX_EVALUATIONS)
+    if has("bounds"):
+        lower, upper = (checks.number("--bounds", v, positive=True) for v in args.bounds)
+        if upper <= lower:
+            raise ModelError(f"--bounds: empty range, lower {lower:g} >= upper {upper:g}")
+    if has("r"):
+        checks.number("--r", args.r, positive=True)
+    if has("q"):
+        _weight_values(args.q)
+    if has("duration"):
+        from .simulate import free_vibration
 
-    table2 = sub.add_parser("table2", help="the paper's Table 2 against this model")
-    table2.add_argument("--backend", choices=BACKENDS, default=None)
-    table2.add_argument("--json", action="store_true")
-    table2.set_defaults(run=_table2)
+        dt = _default(free_vibration, "dt")
+        duration = checks.number("--duration", args.duration, minimum=2 * dt)
+        if duration / dt > MAX_SIMULATION_SAMPLES:
+            raise ModelError(f"--duration: at most {MAX_SIMULATION_SAMPLES * dt:g} s "
+                             f"({MAX_SIMULATION_SAMPLES} samples of {dt:g} s; "
+                             f"got {duration:g} s)")
+    if args.command == "reproduce":
+        if str(args.output) == "":
+            raise ModelError("--output: must be a folder name, got an empty string")
+        return
+    outputs = {}
+    if "output" in given and args.output is not None:
+        outputs["--output"] = check_output_path(args.output, "--output", MODEL_SUFFIXES)
+    if "bode" in given and args.bode is not None:
+        outputs["--bode"] = check_output_path(args.bode, "--bode", FIGURE_SUFFIXES)
+    if len({os.path.abspath(p) for p in outputs.values()}) < len(outputs):
+        raise ModelError(f"{' and '.join(outputs)}: must name different files")
+
+
+# -- the parser and the entry point ---------------------------------------------------------
+
+def build_parser(commands=None) -> argparse.ArgumentParser:
+    """The argument parser of ``acld``.
+
+    Parameters
+    ----------
+    commands : collection of str, optional
+        The commands whose arguments are built (each imports what its defaults come
+        from); the others are listed but empty. Default: all.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+    """
+    from . import __version__
+
+    parser = _Parser(prog="acld", description="ACLD cantilever beam models.",
+                     formatter_class=_HelpFormatter)
+    parser.add_argument("--version", action="version", version=f"acld {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND",
+                                parser_class=_Parser)
+    for name, (help_text, add_arguments, run) in COMMANDS.items():
+        p = sub.add_parser(name, help=help_text, description=help_text,
+                           formatter_class=_HelpFormatter)
+        if commands is None or name in commands:
+            add_arguments(p)
+            p.set_defaults(run=run)
     return parser
 
 
+def _command_named(argv: list[str]) -> str | None:
+    """The command of a command line: its first word that is not an option."""
+    for word in argv:
+        if not word.startswith("-"):
+            return word if word in COMMANDS else None
+    return None
+
+
+class _SignalsAsExceptions:
+    """SIGTERM raises :class:`Terminated` in this process (the main thread only) while
+    the block runs; a second SIGTERM ends the process at once, as a stuck cleanup would
+    otherwise make it unkillable without SIGKILL."""
+
+    def __enter__(self):
+        self._pid = os.getpid()
+        self._previous = None
+        if threading.current_thread() is threading.main_thread():
+            self._previous = signal.signal(signal.SIGTERM, self._handle)
+        return self
+
+    def _handle(self, signum, frame):
+        if os.getpid() != self._pid or getattr(self, "_raised", False):
+            # A forked worker that inherited the handler, or a second SIGTERM: default
+            # action (the pool owner kills its workers; a second request is final).
+            signal.signal(signum, signal.SIG_DFL)
+            os.kill(os.getpid(), signum)
+            return
+        self._raised = True
+        raise Terminated
+
+    def __exit__(self, *exc):
+        if self._previous is not None:
+            signal.signal(signal.SIGTERM, self._previous)
+        return False
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``acld`` console script; returns the exit code."""
+    """Entry point of the ``acld`` console script and ``python -m acld``.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments (default: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        The exit code: 0, 2 (an error, one line on stderr), 130 (Ctrl-C) or 143 (SIGTERM).
+    """
+    argv = sys.argv[1:] if argv is None else list(argv)
+    with _SignalsAsExceptions():
+        try:
+            try:
+                command = _command_named(argv)
+                args = build_parser([command] if command else ()).parse_args(argv)
+            except SystemExit as exc:  # argparse: usage errors (2), --help and --version (0)
+                return int(exc.code or 0)
+            check_arguments(args)
+            return args.run(args)
+        except AcldError as exc:
+            print(f"acld: error: {exc}", file=sys.stderr)
+            return EXIT_USAGE
+        except KeyboardInterrupt:
+            print("acld: interrupted", file=sys.stderr)
+            return EXIT_INTERRUPTED
+        except Terminated:
+            print("acld: terminated", file=sys.stderr)
+            return EXIT_TERMINATED
+        except BrokenPipeError:  # e.g. `acld modes ... | head`
+            _silence_stdout()
+            return 0
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null, so that the interpreter's final flush of a closed pipe
+    prints no second error."""
     try:
-        args = build_parser().parse_args(argv)
-    except SystemExit as exc:  # argparse: usage errors (2) and --help (0)
-        return int(exc.code or 0)
-    try:
-        return args.run(args)
-    except AcldError as exc:
-        print(f"acld: error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
-    except BrokenPipeError:  # e.g. `acld modes ... | head`
-        return 0
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError):  # stdout is not a file (e.g. captured in tests)
+        pass
 
 
 if __name__ == "__main__":

@@ -81,7 +81,9 @@ def test_cli_lqr_json(capsys):
     assert main(["lqr", "--paper", "structure1", "--json", "--duration", "1.0"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["closed_loop_damping_ratios"][0] > out["open_loop_damping_ratios"][0]
-    assert out["settling_time_s"]["closed"] < out["settling_time_s"]["open"]
+    settling = out["settling_time_s"]  # strict JSON: null = not settled within the duration
+    assert settling["closed"] is not None
+    assert settling["open"] is None or settling["closed"] < settling["open"]
     assert out["peak_voltage_v"] > 0
 
 
@@ -89,4 +91,4 @@ def test_cli_lqr_bad_weights(capsys):
     assert main(["lqr", "--paper", "structure1", "--q", "1,2,3"]) == 2
     assert "--q: needs 1 or 8 values" in capsys.readouterr().err
     assert main(["lqr", "--paper", "structure1", "--r", "-1"]) == 2
-    assert "R: must be positive definite" in capsys.readouterr().err
+    assert "--r: must be positive (got -1)" in capsys.readouterr().err
