@@ -429,7 +429,7 @@ def _tune_arguments(p) -> None:
                    default=list(_default(make_problem, "bounds")), metavar=("LOWER", "UPPER"),
                    help="bounds of every weight Q1..Qn, R (-, > 0)")
     p.add_argument("--seed", type=int, default=_default(pso, "seed"),
-                   help="seed of the random numbers (integer >= 0)")
+                   help="seed of the random numbers (-, integer >= 0)")
     settings = PSOSettings()
     p.add_argument("--particles", type=int, default=settings.particles,
                    help="PSO swarm size (-)")
@@ -438,7 +438,7 @@ def _tune_arguments(p) -> None:
     p.add_argument("--evaluations", type=int, default=_default(tune_casadi, "max_evaluations"),
                    help="CasADi evaluation budget, all starts together (-)")
     p.add_argument("--workers", type=int, default=None,
-                   help="processes for the PSO (default: the cores, at most 2)")
+                   help="processes for the PSO (-; default: the cores, at most 2)")
     _json_argument(p)
     _reduction_arguments(p)
 
@@ -487,7 +487,7 @@ def _reproduce_arguments(p) -> None:
     p.add_argument("--output", "--out", dest="output", default="out",
                    help="output folder (created or updated)")
     p.add_argument("--seed", type=int, default=_default(reproduce, "seed"),
-                   help="seed of the PSO runs and the white noise (integer >= 0)")
+                   help="seed of the PSO runs and the white noise (-, integer >= 0)")
     _json_argument(p)
 
 
@@ -685,7 +685,9 @@ def main(argv: list[str] | None = None) -> int:
             except SystemExit as exc:  # argparse: usage errors (2), --help and --version (0)
                 return int(exc.code or 0)
             check_arguments(args)
-            return args.run(args)
+            code = args.run(args)
+            sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's exit
+            return code
         except AcldError as exc:
             print(f"acld: error: {exc}", file=sys.stderr)
             return EXIT_USAGE

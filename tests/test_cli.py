@@ -1,12 +1,20 @@
-"""The command line: JSON shape, tables, and the import boundary."""
+"""The command line: JSON shape, tables, the import boundary, and its conventions (help,
+defaults, version, one-line errors for every bad argument, checked before any work)."""
 
 from __future__ import annotations
 
+import argparse
+import importlib.metadata
+import inspect
 import json
+import re
 import subprocess
 import sys
 
-from acld.cli import main
+import numpy as np
+import pytest
+
+from acld.cli import COMMANDS, build_parser, main
 from acld.paper import TABLE2_FULL_HZ
 
 
@@ -59,3 +67,156 @@ def test_unknown_backend_is_a_usage_error():
                            "--backend", "fortran"], capture_output=True, text=True)
     assert proc.returncode == 2 and "invalid choice" in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+# -- conventions (issue 10) -----------------------------------------------------------------
+
+HEAVY = ("numpy", "scipy", "matplotlib", "casadi", "sympy")
+
+
+@pytest.mark.parametrize("flag", ["--help", "--version"])
+def test_help_and_version_import_no_numerics(flag):
+    code = ("import sys\nfrom acld.cli import main\ntry:\n    main([%r])\nexcept SystemExit:\n"
+            "    pass\nprint(sorted({m.split('.')[0] for m in sys.modules} & set(%r)))"
+            % (flag, HEAVY))
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout
+    assert out.strip().splitlines()[-1] == "[]"
+
+
+def test_version_as_module_matches_the_installed_metadata():
+    # Reference: the version pip recorded from pyproject.toml, not acld's own attribute.
+    proc = subprocess.run([sys.executable, "-m", "acld", "--version"], capture_output=True,
+                          text=True)
+    assert proc.returncode == 0
+    assert proc.stdout.strip() == f"acld {importlib.metadata.version('acld')}"
+
+
+def _subparsers():
+    parser = build_parser()
+    action = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    return action.choices
+
+
+def test_every_option_shows_its_help_unit_and_default():
+    units = re.compile(r"\((-|s|m|V|Hz|Pa)[,;)]")  # "(-)", "(-, > 0)", "(s)", ...
+    for name, sub in _subparsers().items():
+        text = sub.format_help()
+        for action in sub._actions:
+            if not action.option_strings or action.dest == "help":
+                continue
+            where = f"{name} {action.option_strings[0]}"
+            assert action.help, where
+            if action.default not in (None, False):
+                assert f"(default: {action.default}" in " ".join(text.split()), where
+            if action.type in (int, float):
+                assert units.search(action.help), f"{where}: no unit in {action.help!r}"
+
+
+def test_defaults_are_the_librarys():
+    from acld.objectives import make_problem
+    from acld.pipeline import reduce_model
+    from acld.tune import PSOSettings, tune_casadi
+
+    subs = _subparsers()
+
+    def default(command, dest):
+        return subs[command].get_default(dest)
+
+    signature = inspect.signature(reduce_model).parameters
+    for command in ("modes", "reduce", "lqr", "tune"):
+        assert default(command, "tol") == signature["tol"].default
+        assert default(command, "max_iterations") == signature["max_iterations"].default
+        assert default(command, "modes") == signature["n_modes"].default
+    assert default("tune", "particles") == PSOSettings().particles
+    assert default("tune", "iterations") == PSOSettings().iterations
+    assert default("tune", "evaluations") == \
+        inspect.signature(tune_casadi).parameters["max_evaluations"].default
+    assert tuple(default("tune", "bounds")) == \
+        inspect.signature(make_problem).parameters["bounds"].default
+
+
+def test_every_command_is_listed_and_runs_from_the_module():
+    assert set(_subparsers()) == set(COMMANDS)
+    proc = subprocess.run([sys.executable, "-m", "acld", "modes", "--paper", "bare", "--json",
+                           "--modes", "2"], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    # Euler-Bernoulli cantilever (Table 1 beam): f1 = (1.87510^2 / 2 pi L^2) sqrt(EI / rho A)
+    length, thickness, modulus, density = 0.2616, 0.002286, 7.1e10, 2700.0
+    f1 = 1.87510**2 / (2 * np.pi * length**2) * np.sqrt(modulus * thickness**2 / 12 / density)
+    assert abs(json.loads(proc.stdout)["frequencies_hz"][0] / f1 - 1) < 1e-3
+
+
+@pytest.mark.parametrize("args, option, rule", [
+    (["tune", "--paper", "structure1", "--seed", "-1"], "--seed", "must be >= 0"),
+    (["tune", "--paper", "structure1", "--workers", "1000"], "--workers", "must be <="),
+    (["tune", "--paper", "structure1", "--workers", "0"], "--workers", "must be >= 1"),
+    (["tune", "--paper", "structure1", "--particles", "0"], "--particles", "must be >= 1"),
+    (["tune", "--paper", "structure1", "--evaluations", "0"], "--evaluations", "must be >= 1"),
+    (["tune", "--paper", "structure1", "--bounds", "0", "1"], "--bounds", "must be positive"),
+    (["tune", "--paper", "structure1", "--bounds", "1", "inf"], "--bounds", "finite"),
+    (["lqr", "--paper", "structure1", "--duration", "1e9"], "--duration", "at most"),
+    (["lqr", "--paper", "structure1", "--duration", "nan"], "--duration", "finite"),
+    (["lqr", "--paper", "structure1", "--tol", "inf"], "--tol", "finite"),
+    (["lqr", "--paper", "structure1", "--tol", "0"], "--tol", "must be positive"),
+    (["lqr", "--paper", "structure1", "--q", "1,-1"], "--q", "must be >= 0"),
+    (["lqr", "--paper", "structure1", "--r", "0"], "--r", "must be positive"),
+    (["modes", "--paper", "structure1", "--modes", "0"], "--modes", "must be >= 1"),
+    (["modes", "--paper", "structure1", "--max-iterations", "-1"], "--max-iterations",
+     "must be >= 0"),
+    (["reduce", "--paper", "structure1", "--output", ""], "--output", "empty"),
+    (["reduce", "--paper", "structure1", "--output", "m.txt"], "--output", "must end in"),
+    (["reduce", "--paper", "structure1", "--bode", "b.npz"], "--bode", "must end in"),
+    (["reproduce", "--output", ""], "--output", "empty"),
+    (["reproduce", "--out", ""], "--output", "empty"),
+    (["tune", "--paper", "structure1", "--seed", "x"], "--seed", "invalid int"),
+    (["modes", "--paper", "nope"], "--paper", "invalid choice"),
+])
+def test_bad_arguments_are_one_line_naming_the_option(args, option, rule, capsys, tmp_path,
+                                                      monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(args) == 2
+    captured = capsys.readouterr()
+    lines = captured.err.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("acld: error: "), captured.err
+    assert option in lines[0] and rule in lines[0]
+    assert captured.out == "" and list(tmp_path.iterdir()) == []
+
+
+def test_output_paths_are_checked_before_any_file_is_written(tmp_path, capsys):
+    model = tmp_path / "ok.npz"
+    for bode in (tmp_path / "missing" / "b.png", tmp_path):  # a missing folder, a folder
+        assert main(["reduce", "--paper", "structure1", "--output", str(model),
+                     "--bode", str(bode)]) == 2
+        assert "--bode" in capsys.readouterr().err
+    assert main(["reduce", "--paper", "structure1", "--output", str(tmp_path)]) == 2
+    assert "is a folder" in capsys.readouterr().err
+    assert sorted(tmp_path.iterdir()) == []
+
+
+def test_a_model_file_where_a_config_is_expected(tmp_path, capsys):
+    path = tmp_path / "model.npz"
+    np.savez(path, A=np.eye(2))
+    assert main(["modes", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert "NumPy .npz" in err and "not a TOML configuration" in err
+
+
+def test_lqr_json_is_strict(capsys):
+    # With 0.5 s simulated, the open loop (damping about 0.5%: settling ~ 4 / (zeta omega)
+    # ~ 5 s) has not settled: the settling time is infinite, which JSON writes as null.
+    assert main(["lqr", "--paper", "structure1", "--json", "--duration", "0.5"]) == 0
+    text = capsys.readouterr().out
+
+    def refuse(name):
+        raise ValueError(f"not JSON: {name}")
+
+    out = json.loads(text, parse_constant=refuse)
+    assert out["settling_time_s"]["open"] is None
+
+
+def test_out_and_output_name_the_same_option():
+    subs = _subparsers()
+    for command in ("reduce", "reproduce"):
+        parsed = subs[command].parse_args(["--out", "x"])
+        assert parsed.output == "x"

@@ -1,0 +1,130 @@
+"""Signals reach the cleanup: real ``acld`` processes stopped by SIGTERM and SIGINT.
+
+Each run is started in its own process group and signalled (the main process only, as
+``kill PID`` or a supervisor does) while its worker pool runs. Then: exit 143 (SIGTERM) or
+130 (SIGINT), exactly one line on stderr, the pipes closed (a caller reading them does
+not hang), no process of the group left, no temporary file or folder left.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+ACLD = [sys.executable, "-m", "acld"]
+#: Seconds a stopped run may take to exit and to reap its workers.
+EXIT_DEADLINE_S = 30.0
+#: Seconds allowed for a run to reach the state in which it is signalled.
+READY_DEADLINE_S = 120.0
+
+
+def _processes() -> dict[int, tuple[int, int, str]]:
+    """pid -> (parent pid, process group, state) of every process, read from /proc."""
+    table = {}
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            text = Path(f"/proc/{entry}/stat").read_text()
+        except OSError:
+            continue
+        fields = text.rsplit(")", 1)[1].split()  # after "(comm)", which may hold spaces
+        table[int(entry)] = (int(fields[1]), int(fields[2]), fields[0])
+    return table
+
+
+def _children(pid: int) -> list[int]:
+    return [p for p, (parent, _, state) in _processes().items()
+            if parent == pid and state != "Z"]
+
+
+def _live_in_group(group: int) -> list[int]:
+    return [p for p, (_, pgid, state) in _processes().items()
+            if pgid == group and state != "Z"]
+
+
+def _stop(cmd: list[str], sig: signal.Signals, ready, cwd: Path) -> tuple:
+    """Run ``cmd``, wait until ``ready(pid)``, send ``sig``; returns (proc, stdout, stderr,
+    the children seen before the signal)."""
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            cwd=cwd, env=env, start_new_session=True)
+    try:
+        deadline = time.monotonic() + READY_DEADLINE_S
+        while not ready(proc.pid):
+            assert proc.poll() is None, f"finished before the signal: {proc.communicate()}"
+            assert time.monotonic() < deadline, "never reached the state to signal"
+            time.sleep(0.05)
+        children = _children(proc.pid)
+        proc.send_signal(sig)
+        # communicate() returns only once every holder of the pipes has closed them.
+        out, err = proc.communicate(timeout=EXIT_DEADLINE_S)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    return proc, out, err, children
+
+
+def _assert_clean_exit(proc, err: str, sig: signal.Signals, children: list[int]) -> None:
+    # The shell convention: 128 + the signal number (130 for SIGINT, 143 for SIGTERM).
+    assert proc.returncode == 128 + sig, err
+    lines = err.strip().splitlines()
+    word = "terminated" if sig == signal.SIGTERM else "interrupted"
+    assert lines == [f"acld: {word}"], err
+    deadline = time.monotonic() + EXIT_DEADLINE_S
+    while _live_in_group(proc.pid) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert _live_in_group(proc.pid) == [], "processes left after the run stopped"
+    assert not [c for c in children if c in _processes() and _processes()[c][2] != "Z"]
+
+
+def _has_workers(count: int):
+    return lambda pid: len(_children(pid)) >= count
+
+
+def _temporaries(folder: Path) -> list[str]:
+    return sorted(p.name for p in folder.iterdir() if p.name.startswith(".") and ".tmp" in p.name)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+def test_signal_stops_a_pso_tuning_and_its_workers(tmp_path, sig):
+    # 1000 iterations take about a minute: the signal always lands in the PSO.
+    cmd = ACLD + ["tune", "--paper", "structure1", "--method", "pso", "--workers", "2",
+                  "--iterations", "1000"]
+    proc, out, err, children = _stop(cmd, sig, _has_workers(2), tmp_path)
+    assert len(children) >= 2  # the pool was running
+    _assert_clean_exit(proc, err, sig, children)
+    assert out == ""
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.slow
+def test_sigterm_stops_reproduce_and_removes_its_temporary_folder(tmp_path):
+    out_dir = tmp_path / "report"
+
+    def ready(pid):  # the report's temporary folder exists and its PSO pool runs
+        return bool(_temporaries(tmp_path)) and len(_children(pid)) >= 2
+
+    proc, out, err, children = _stop(ACLD + ["reproduce", "--out", str(out_dir)],
+                                     signal.SIGTERM, ready, tmp_path)
+    _assert_clean_exit(proc, err, signal.SIGTERM, children)
+    assert _temporaries(tmp_path) == []
+    assert not out_dir.exists()  # a first run stopped early writes no report
+
+
+def test_closed_stdout_is_quiet():
+    # `acld table2 | head -0`: the reader is gone before the first line is written (the
+    # models take a fraction of a second), so that write meets a broken pipe.
+    proc = subprocess.Popen(ACLD + ["table2"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE)
+    proc.stdout.close()
+    err = proc.stderr.read().decode()
+    proc.wait(timeout=EXIT_DEADLINE_S)
+    assert err == "" and proc.returncode == 0
