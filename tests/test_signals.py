@@ -17,6 +17,9 @@ from pathlib import Path
 
 import pytest
 
+from acld.pool import available_cores
+from acld.tune import default_workers
+
 ACLD = [sys.executable, "-m", "acld"]
 #: Seconds a stopped run may take to exit and to reap its workers.
 EXIT_DEADLINE_S = 30.0
@@ -93,6 +96,7 @@ def _temporaries(folder: Path) -> list[str]:
     return sorted(p.name for p in folder.iterdir() if p.name.startswith(".") and ".tmp" in p.name)
 
 
+@pytest.mark.skipif(available_cores() < 2, reason="a pool of 2 workers needs 2 cores")
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
 def test_signal_stops_a_pso_tuning_and_its_workers(tmp_path, sig):
     # 1000 iterations take about a minute: the signal always lands in the PSO.
@@ -109,8 +113,10 @@ def test_signal_stops_a_pso_tuning_and_its_workers(tmp_path, sig):
 def test_sigterm_stops_reproduce_and_removes_its_temporary_folder(tmp_path):
     out_dir = tmp_path / "report"
 
+    workers = default_workers()  # what reproduce uses; 1: no pool, no children
+
     def ready(pid):  # the report's temporary folder exists and its PSO pool runs
-        return bool(_temporaries(tmp_path)) and len(_children(pid)) >= 2
+        return bool(_temporaries(tmp_path)) and (workers == 1 or len(_children(pid)) >= 2)
 
     proc, out, err, children = _stop(ACLD + ["reproduce", "--out", str(out_dir)],
                                      signal.SIGTERM, ready, tmp_path)
