@@ -15,7 +15,8 @@ Conventions, the same for every command:
 - The output flag is ``--output`` everywhere (``--out`` is accepted too).
 
 Adding a command: write ``_NAME_arguments(parser)`` and ``_NAME(args)``, add one line to
-:data:`COMMANDS`, and a rule to :func:`check_arguments` for a new kind of option.
+:data:`COMMANDS` (and to :data:`OUTPUT_KINDS` if its ``--output`` is restricted), and a
+rule to :func:`check_arguments` for a new kind of option.
 """
 
 from __future__ import annotations
@@ -37,6 +38,9 @@ EXIT_TERMINATED = 128 + signal.SIGTERM
 #: File endings accepted for ``reduce --output`` (the model) and ``--bode`` (the figure).
 MODEL_SUFFIXES = (".npz",)
 FIGURE_SUFFIXES = (".png",)
+#: What each command's ``--output`` names: a file with one of these endings, or a
+#: ``"folder"``; a command not listed writes a file of any name.
+OUTPUT_KINDS = {"reduce": MODEL_SUFFIXES, "reproduce": "folder"}
 #: Simulated time of ``acld lqr`` (s): long enough for the open loop to settle.
 LQR_DURATION_S = 2.0
 #: ``R`` of ``acld lqr``: the voltage weight in units of V_ref.
@@ -583,14 +587,14 @@ def check_arguments(args: argparse.Namespace) -> None:
             raise ModelError(f"--duration: at most {MAX_SIMULATION_SAMPLES * dt:g} s "
                              f"({MAX_SIMULATION_SAMPLES} samples of {dt:g} s; "
                              f"got {duration:g} s)")
-    if args.command == "reproduce":
-        if str(args.output) == "":
-            raise ModelError("--output: must be a folder name, got an empty string")
-        return
+    kind = OUTPUT_KINDS.get(args.command)
     outputs = {}
-    if "output" in given and args.output is not None:
-        outputs["--output"] = check_output_path(args.output, "--output", MODEL_SUFFIXES)
-    if "bode" in given and args.bode is not None:
+    if kind == "folder":  # the command checks the folder itself, before its work
+        if has("output") and str(args.output) == "":
+            raise ModelError("--output: must be a folder name, got an empty string")
+    elif has("output"):
+        outputs["--output"] = check_output_path(args.output, "--output", kind)
+    if has("bode"):
         outputs["--bode"] = check_output_path(args.bode, "--bode", FIGURE_SUFFIXES)
     if len({os.path.abspath(p) for p in outputs.values()}) < len(outputs):
         raise ModelError(f"{' and '.join(outputs)}: must name different files")
