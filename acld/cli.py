@@ -639,32 +639,95 @@ def _command_named(argv: list[str]) -> str | None:
     return None
 
 
-class _SignalsAsExceptions:
-    """SIGTERM raises :class:`Terminated` in this process (the main thread only) while
-    the block runs; a second SIGTERM ends the process at once, as a stuck cleanup would
-    otherwise make it unkillable without SIGKILL."""
+class _Signals:
+    """While a command runs: SIGTERM raises :class:`Terminated` in the main thread, as
+    SIGINT raises :class:`KeyboardInterrupt`, and worker processes forked meanwhile leave
+    both signals to this process, which stops them in its cleanup.
+
+    Three cases need care. A worker forked at the moment of a signal must not act on it:
+    both signals are blocked across the fork and the child ignores SIGINT (and dies of
+    SIGTERM) before it unblocks them. An exception raised by a signal handler while Python
+    runs a callback whose exceptions it ignores (an at-fork hook, ``__del__``) would be
+    lost: it is caught by :func:`sys.unraisablehook` and delivered again. And a second
+    SIGTERM ends the process at once, as a stuck cleanup would otherwise need SIGKILL.
+    """
+
+    active = False  # read at fork: are new children workers of a running command?
+    _SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
     def __enter__(self):
-        self._pid = os.getpid()
+        self.terminating = self.interrupted = False
+        self._redeliver = False
         self._previous = None
+        self._previous_hook = sys.unraisablehook
         if threading.current_thread() is threading.main_thread():
-            self._previous = signal.signal(signal.SIGTERM, self._handle)
+            self._previous = {s: signal.signal(s, self._handle) for s in self._SIGNALS}
+            sys.unraisablehook = self._unraisable
+            _Signals.active = True
         return self
 
     def _handle(self, signum, frame):
-        if os.getpid() != self._pid or getattr(self, "_raised", False):
-            # A forked worker that inherited the handler, or a second SIGTERM: default
-            # action (the pool owner kills its workers; a second request is final).
+        if signum == signal.SIGINT:
+            self.interrupted = True
+            raise KeyboardInterrupt
+        if self.terminating and not self._redeliver:
             signal.signal(signum, signal.SIG_DFL)
             os.kill(os.getpid(), signum)
             return
-        self._raised = True
+        self.terminating, self._redeliver = True, False
         raise Terminated
+
+    def _unraisable(self, unraisable):
+        if isinstance(unraisable.exc_value, (Terminated, KeyboardInterrupt)):
+            self._redeliver = isinstance(unraisable.exc_value, Terminated)
+            signum = signal.SIGTERM if self._redeliver else signal.SIGINT
+            # From another thread, a moment later: raised inside this hook, the exception
+            # would be ignored again.
+            threading.Timer(0.01, _interrupt_main, (signum,)).start()
+            return
+        self._previous_hook(unraisable)
 
     def __exit__(self, *exc):
         if self._previous is not None:
-            signal.signal(signal.SIGTERM, self._previous)
+            for s, handler in self._previous.items():
+                signal.signal(s, handler)
+            sys.unraisablehook = self._previous_hook
+            _Signals.active = False
         return False
+
+    # -- at fork (registered once for the process) --
+
+    _mask_before_fork = None
+
+    @classmethod
+    def before_fork(cls) -> None:
+        if cls.active:
+            cls._mask_before_fork = signal.pthread_sigmask(signal.SIG_BLOCK, cls._SIGNALS)
+
+    @classmethod
+    def after_fork_in_parent(cls) -> None:
+        if cls._mask_before_fork is not None:
+            mask, cls._mask_before_fork = cls._mask_before_fork, None
+            signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+
+    @classmethod
+    def after_fork_in_child(cls) -> None:
+        if cls._mask_before_fork is not None:
+            mask, cls._mask_before_fork = cls._mask_before_fork, None
+            cls.active = False
+            signal.signal(signal.SIGINT, signal.SIG_IGN)  # pending ones are discarded
+            signal.signal(signal.SIGTERM, signal.SIG_DFL)
+            signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+
+
+def _interrupt_main(signum: int) -> None:
+    import _thread
+
+    _thread.interrupt_main(signum)
+
+
+os.register_at_fork(before=_Signals.before_fork, after_in_parent=_Signals.after_fork_in_parent,
+                    after_in_child=_Signals.after_fork_in_child)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -681,7 +744,7 @@ def main(argv: list[str] | None = None) -> int:
         The exit code: 0, 2 (an error, one line on stderr), 130 (Ctrl-C) or 143 (SIGTERM).
     """
     argv = sys.argv[1:] if argv is None else list(argv)
-    with _SignalsAsExceptions():
+    with _Signals() as signals:
         try:
             try:
                 command = _command_named(argv)
@@ -691,19 +754,29 @@ def main(argv: list[str] | None = None) -> int:
             check_arguments(args)
             code = args.run(args)
             sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's exit
-            return code
-        except AcldError as exc:
-            print(f"acld: error: {exc}", file=sys.stderr)
-            return EXIT_USAGE
-        except KeyboardInterrupt:
-            print("acld: interrupted", file=sys.stderr)
-            return EXIT_INTERRUPTED
-        except Terminated:
-            print("acld: terminated", file=sys.stderr)
-            return EXIT_TERMINATED
         except BrokenPipeError:  # e.g. `acld modes ... | head`
             _silence_stdout()
             return 0
+        except BaseException as exc:
+            # After a signal, any way out is the signal's (e.g. a worker pool broken by
+            # the same signal sent to the whole process group).
+            if signals.terminating or isinstance(exc, Terminated):
+                print("acld: terminated", file=sys.stderr)
+                return EXIT_TERMINATED
+            if signals.interrupted or isinstance(exc, KeyboardInterrupt):
+                print("acld: interrupted", file=sys.stderr)
+                return EXIT_INTERRUPTED
+            if isinstance(exc, AcldError):
+                print(f"acld: error: {exc}", file=sys.stderr)
+                return EXIT_USAGE
+            raise
+        if signals.terminating:  # the command finished although asked to stop
+            print("acld: terminated", file=sys.stderr)
+            return EXIT_TERMINATED
+        if signals.interrupted:
+            print("acld: interrupted", file=sys.stderr)
+            return EXIT_INTERRUPTED
+        return code
 
 
 def _silence_stdout() -> None:

@@ -52,9 +52,10 @@ def _live_in_group(group: int) -> list[int]:
             if pgid == group and state != "Z"]
 
 
-def _stop(cmd: list[str], sig: signal.Signals, ready, cwd: Path) -> tuple:
-    """Run ``cmd``, wait until ``ready(pid)``, send ``sig``; returns (proc, stdout, stderr,
-    the children seen before the signal)."""
+def _stop(cmd: list[str], sig: signal.Signals, ready, cwd: Path, group: bool = False) -> tuple:
+    """Run ``cmd``, wait until ``ready(pid)``, send ``sig`` (to the whole process group if
+    ``group``, as Ctrl-C in a terminal does); returns (proc, stdout, stderr, the children
+    seen before the signal)."""
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             cwd=cwd, env=env, start_new_session=True)
@@ -65,7 +66,10 @@ def _stop(cmd: list[str], sig: signal.Signals, ready, cwd: Path) -> tuple:
             assert time.monotonic() < deadline, "never reached the state to signal"
             time.sleep(0.05)
         children = _children(proc.pid)
-        proc.send_signal(sig)
+        if group:
+            os.killpg(proc.pid, sig)
+        else:
+            proc.send_signal(sig)
         # communicate() returns only once every holder of the pipes has closed them.
         out, err = proc.communicate(timeout=EXIT_DEADLINE_S)
     finally:
@@ -97,12 +101,14 @@ def _temporaries(folder: Path) -> list[str]:
 
 
 @pytest.mark.skipif(available_cores() < 2, reason="a pool of 2 workers needs 2 cores")
-@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
-def test_signal_stops_a_pso_tuning_and_its_workers(tmp_path, sig):
+@pytest.mark.parametrize("sig, group", [(signal.SIGTERM, False), (signal.SIGINT, False),
+                                        (signal.SIGINT, True), (signal.SIGTERM, True)],
+                         ids=["SIGTERM", "SIGINT", "SIGINT-group", "SIGTERM-group"])
+def test_signal_stops_a_pso_tuning_and_its_workers(tmp_path, sig, group):
     # 1000 iterations take about a minute: the signal always lands in the PSO.
     cmd = ACLD + ["tune", "--paper", "structure1", "--method", "pso", "--workers", "2",
                   "--iterations", "1000"]
-    proc, out, err, children = _stop(cmd, sig, _has_workers(2), tmp_path)
+    proc, out, err, children = _stop(cmd, sig, _has_workers(2), tmp_path, group)
     assert len(children) >= 2  # the pool was running
     _assert_clean_exit(proc, err, sig, children)
     assert out == ""
