@@ -140,3 +140,21 @@ def test_closed_stdout_is_quiet():
     err = proc.stderr.read().decode()
     proc.wait(timeout=EXIT_DEADLINE_S)
     assert err == "" and proc.returncode == 0
+
+
+def test_a_termination_python_would_ignore_is_delivered_again():
+    # A SIGTERM handled while Python runs __del__ raises Terminated there, where Python
+    # only prints "Exception ignored"; the run must still stop, a moment later.
+    from acld.cli import Terminated, _Signals
+
+    class Finaliser:
+        def __del__(self):
+            os.kill(os.getpid(), signal.SIGTERM)  # the handler runs before __del__ returns
+
+    before = signal.getsignal(signal.SIGTERM)
+    with pytest.raises(Terminated):
+        with _Signals():
+            Finaliser()  # collected at once
+            for _ in range(500):  # 5 s at most
+                time.sleep(0.01)
+    assert signal.getsignal(signal.SIGTERM) is before
