@@ -71,8 +71,8 @@ G_INF_RANGE_PA = (1.0, 1e12)
 GHM_COEFFICIENT_RANGE = (1e-6, 1e6)
 GHM_OMEGA_RANGE_RAD_S = (1e-3, 1e9)
 MAX_VOLTAGE_RANGE_V = (1e-3, 1e6)
-#: Most elements a mesh may ask for: 4e5 DOFs, beyond which a beam model is no longer the
-#: bottleneck of any real question and the solves exhaust memory.
+#: Most elements a mesh may ask for (about 4e5 DOFs): far finer than any beam needs (the
+#: paper converges with 8), and about where the solves exhaust memory.
 MAX_ELEMENTS = 100_000
 #: Most GHM terms per layer (each adds one set of dissipation coordinates; fits use 1-4).
 MAX_GHM_TERMS = 50
