@@ -41,7 +41,8 @@ FIGURE_SUFFIXES = (".png",)
 #: What each command's ``--output`` names: a file with one of these endings, or a
 #: ``"folder"``; a command not listed writes a file of any name.
 OUTPUT_KINDS = {"reduce": MODEL_SUFFIXES, "reproduce": "folder"}
-#: Simulated time of ``acld lqr`` (s): long enough for the open loop to settle.
+#: Simulated time of ``acld lqr`` (s). A settling time longer than this prints as ``inf``
+#: (JSON ``null``): the paper's open loops (damping about 0.5%) need about 5 s.
 LQR_DURATION_S = 2.0
 #: ``R`` of ``acld lqr``: the voltage weight in units of V_ref.
 LQR_R = 0.01
