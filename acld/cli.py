@@ -579,10 +579,12 @@ def check_arguments(args: argparse.Namespace) -> None:
         checks.number("--r", args.r, positive=True)
     if has("q"):
         _weight_values(args.q)
+    if has("dt"):
+        checks.number("--dt", args.dt, positive=True)
     if has("duration"):
         from .simulate import free_vibration
 
-        dt = _default(free_vibration, "dt")
+        dt = args.dt if has("dt") else _default(free_vibration, "dt")
         duration = checks.number("--duration", args.duration, minimum=2 * dt)
         if duration / dt > MAX_SIMULATION_SAMPLES:
             raise ModelError(f"--duration: at most {MAX_SIMULATION_SAMPLES * dt:g} s "
