@@ -52,13 +52,28 @@ def _live_in_group(group: int) -> list[int]:
             if pgid == group and state != "Z"]
 
 
-def _stop(cmd: list[str], sig: signal.Signals, ready, cwd: Path, group: bool = False) -> tuple:
+@pytest.fixture
+def groups():
+    """Process groups started by a test; whatever of them a failed test leaves is killed."""
+    started: list[int] = []
+    yield started
+    for group in started:
+        for pid in _live_in_group(group):
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+
+
+def _stop(cmd: list[str], sig: signal.Signals, ready, cwd: Path, groups: list[int],
+          group: bool = False) -> tuple:
     """Run ``cmd``, wait until ``ready(pid)``, send ``sig`` (to the whole process group if
     ``group``, as Ctrl-C in a terminal does); returns (proc, stdout, stderr, the children
     seen before the signal)."""
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             cwd=cwd, env=env, start_new_session=True)
+    groups.append(proc.pid)  # start_new_session: the group id is the pid
     try:
         deadline = time.monotonic() + READY_DEADLINE_S
         while not ready(proc.pid):
@@ -104,11 +119,11 @@ def _temporaries(folder: Path) -> list[str]:
 @pytest.mark.parametrize("sig, group", [(signal.SIGTERM, False), (signal.SIGINT, False),
                                         (signal.SIGINT, True), (signal.SIGTERM, True)],
                          ids=["SIGTERM", "SIGINT", "SIGINT-group", "SIGTERM-group"])
-def test_signal_stops_a_pso_tuning_and_its_workers(tmp_path, sig, group):
+def test_signal_stops_a_pso_tuning_and_its_workers(tmp_path, sig, group, groups):
     # 1000 iterations take about a minute: the signal always lands in the PSO.
     cmd = ACLD + ["tune", "--paper", "structure1", "--method", "pso", "--workers", "2",
                   "--iterations", "1000"]
-    proc, out, err, children = _stop(cmd, sig, _has_workers(2), tmp_path, group)
+    proc, out, err, children = _stop(cmd, sig, _has_workers(2), tmp_path, groups, group)
     assert len(children) >= 2  # the pool was running
     _assert_clean_exit(proc, err, sig, children)
     assert out == ""
@@ -116,7 +131,7 @@ def test_signal_stops_a_pso_tuning_and_its_workers(tmp_path, sig, group):
 
 
 @pytest.mark.slow
-def test_sigterm_stops_reproduce_and_removes_its_temporary_folder(tmp_path):
+def test_sigterm_stops_reproduce_and_removes_its_temporary_folder(tmp_path, groups):
     out_dir = tmp_path / "report"
 
     workers = default_workers()  # what reproduce uses; 1: no pool, no children
@@ -125,7 +140,7 @@ def test_sigterm_stops_reproduce_and_removes_its_temporary_folder(tmp_path):
         return bool(_temporaries(tmp_path)) and (workers == 1 or len(_children(pid)) >= 2)
 
     proc, out, err, children = _stop(ACLD + ["reproduce", "--out", str(out_dir)],
-                                     signal.SIGTERM, ready, tmp_path)
+                                     signal.SIGTERM, ready, tmp_path, groups)
     _assert_clean_exit(proc, err, signal.SIGTERM, children)
     assert _temporaries(tmp_path) == []
     assert not out_dir.exists()  # a first run stopped early writes no report
