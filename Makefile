@@ -3,6 +3,9 @@ PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+# The generator's own environment (the venv with SymPy, without building acld), so that
+# `check-generated` reads generated/ before anything is compiled from it.
+CODEGEN_STAMP := $(VENV)/.codegen
 
 .PHONY: install run test generate check-generated verify bench clean
 
@@ -16,6 +19,13 @@ $(STAMP): pyproject.toml setup.py acld/_c_build.py generated/kernels.c generated
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
 
+# The SymPy pin is read from pyproject.toml's `codegen` extra (its one definition).
+$(CODEGEN_STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet $$($(BIN)/python -c 'import tomllib; \
+	  print(*tomllib.load(open("pyproject.toml", "rb"))["project"]["optional-dependencies"]["codegen"])')
+	touch $(CODEGEN_STAMP)
+
 run: install
 	$(BIN)/acld table2
 	$(BIN)/acld reproduce --out out
@@ -23,10 +33,11 @@ run: install
 test: install
 	$(BIN)/python -m pytest -q
 
-generate: install
+generate: $(CODEGEN_STAMP)
 	$(BIN)/python -m codegen generate
 
-check-generated: install
+# Checks before it builds: a tampered generated/ must fail here, not be compiled first.
+check-generated: $(CODEGEN_STAMP)
 	$(BIN)/python -m codegen check
 
 verify: install

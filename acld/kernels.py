@@ -4,28 +4,82 @@ Both take the same ``(n, P)`` parameter arrays and return the same stacked array
 backend is ``generated/kernels.c`` compiled by cffi at install time into
 ``acld._kernels_c``. Nothing is compiled at import time: if the extension is absent, the
 default falls back to NumPy and ``"c"`` raises a clear error.
+
+The library carries the SHA-256 of the ``kernels.c``/``kernels.h`` it was compiled from;
+at import it is compared with the installed sources (``acld/generated``). A library built
+from other sources (a stale editable build after the C changed) is not used: one warning,
+NumPy is the default, and ``"c"`` raises with the reason.
 """
 
 from __future__ import annotations
 
+import warnings
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
 
+from ._c_build import SIGNATURE_FUNCTION, source_signature
 from .errors import ModelError
 from .generated import kernels as _numpy_kernels
 
 BACKENDS = ("numpy", "c")
 KERNELS = _numpy_kernels.KERNELS
+#: Where the installed generated sources are (``kernels.c``, ``kernels.h``).
+SOURCE_FOLDER = Path(_numpy_kernels.__file__).resolve().parent
+
+
+def stale_reason(extension, source_folder: str | Path = SOURCE_FOLDER) -> str | None:
+    """Why a compiled kernel library must not be used, or ``None`` if it matches.
+
+    Parameters
+    ----------
+    extension : module
+        A cffi extension built by :func:`acld._c_build.make_ffibuilder`.
+    source_folder : str or pathlib.Path
+        The folder of the generated sources it must have been built from.
+
+    Returns
+    -------
+    str or None
+        One line naming both signatures and the fix, or ``None``.
+    """
+    try:
+        built = extension.ffi.string(getattr(extension.lib, SIGNATURE_FUNCTION)()).decode()
+    except AttributeError:
+        built = "none"
+    try:
+        installed = source_signature(source_folder)
+    except OSError as exc:
+        return (f"cannot check the compiled kernels: the installed C sources are unreadable "
+                f"({exc.strerror}: {exc.filename}); run `make install`")
+    if built == installed:
+        return None
+    return (f"the compiled kernels are stale: built from sources with signature "
+            f"sha256:{built[:16]}..., the installed kernels.c/kernels.h have "
+            f"sha256:{installed[:16]}...; run `make install` to rebuild")
+
+
+def _checked(extension, source_folder: str | Path = SOURCE_FOLDER):
+    """``(extension, None)`` if it matches the sources, else ``(None, reason)`` and a warning."""
+    if extension is None:
+        return None, None
+    reason = stale_reason(extension, source_folder)
+    if reason is None:
+        return extension, None
+    warnings.warn(f"acld: {reason}; using the NumPy kernels", RuntimeWarning, stacklevel=3)
+    return None, reason
+
 
 try:  # the compiled extension exists only in an installed package
     from . import _kernels_c  # type: ignore[attr-defined]
 except ImportError:  # pragma: no cover - depends on the install
     _kernels_c = None
+_kernels_c, _STALE_REASON = _checked(_kernels_c)
 
 
 def c_available() -> bool:
-    """Whether the compiled C kernels are importable."""
+    """Whether the compiled C kernels are importable and built from the installed sources."""
     return _kernels_c is not None
 
 
@@ -86,6 +140,8 @@ def get_kernels(backend: str | None = None) -> SimpleNamespace:
     if backend == "numpy":
         return SimpleNamespace(**{k: getattr(_numpy_kernels, k) for k in KERNELS})
     if backend == "c":
+        if _STALE_REASON is not None:
+            raise ModelError(f"backend 'c': {_STALE_REASON}")
         if not c_available():
             raise ModelError("backend 'c': the compiled kernels are not built; "
                              "install the package with pip (`make install`)")

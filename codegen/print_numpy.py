@@ -59,6 +59,46 @@ def print_function(code: KernelCode) -> str:
     return "\n".join(lines) + "\n"
 
 
+def print_series_function(code: KernelCode, variable, scale, doc: str) -> str:
+    """Return the source of ``name(variable, scale, terms) = scale * (1 + sum_k f(variable, term_k))``.
+
+    The form of a GHM (or Prony) series such as Eq. (18): ``code`` is the lowered
+    per-term expression ``f``, its parameters the columns of ``terms`` (one row per term),
+    ``variable`` broadcast over its own shape (complex), the sum taken over the terms.
+
+    Parameters
+    ----------
+    code : KernelCode
+        The lowered per-term expression (a 1 x 1 matrix).
+    variable, scale : sympy.Symbol
+        The free variable (complex, any shape) and the overall factor (scalar).
+    doc : str
+        The docstring after the summary line (sections, indented by four spaces).
+    """
+    spec = code.spec
+    if spec.output_shape != (1,):
+        raise ValueError(f"{spec.name}: a series term must be 1 x 1, got {spec.output_shape}")
+    printer = _Printer({"fully_qualified_modules": True})
+    x, g = variable.name, scale.name
+    lines = [
+        f"def {spec.name}({x}, {g}, terms):",
+        f'    """{spec.summary}',
+        "",
+        doc.rstrip(),
+        '    """',
+        f"    terms = _check_params(terms, {len(spec.parameters)}, {spec.name!r})",
+        f"    {x} = numpy.asarray({x}, dtype=numpy.complex128)[..., None]",
+    ]
+    for k, p in enumerate(spec.parameters):
+        if p in code.used:
+            lines.append(f"    {p.name} = terms[:, {k}]")
+    for symbol, expr in code.temporaries:
+        lines.append(f"    {symbol.name} = {printer.doprint(expr)}")
+    (_, term), = code.slots
+    lines.append(f"    return {g} * (1.0 + numpy.sum({printer.doprint(term)}, axis=-1))")
+    return "\n".join(lines) + "\n"
+
+
 _HELPERS = '''
 def _check_params(params, n_columns, name):
     params = numpy.ascontiguousarray(params, dtype=numpy.float64)
@@ -77,8 +117,21 @@ def _prepare_out(out, shape, name):
 '''
 
 
-def print_module(header: str, codes: list[KernelCode], constants: dict[str, str]) -> str:
-    """Return a whole NumPy module: header, constants, helpers and kernels."""
+def print_module(header: str, codes: list[KernelCode], constants: dict[str, str],
+                 extra: tuple[str, ...] = ()) -> str:
+    """Return a whole NumPy module: header, constants, helpers, kernels, then ``extra``.
+
+    Parameters
+    ----------
+    header : str
+        The signature header (comment lines).
+    codes : list of KernelCode
+        The kernels, in output order.
+    constants : dict
+        Module-level name -> source of its value.
+    extra : tuple of str
+        Further function sources (e.g. from :func:`print_series_function`).
+    """
     parts = [header, '"""Generated element and GHM kernels (NumPy backend)."""', "",
              "import numpy", ""]
     for name, value in constants.items():
@@ -87,4 +140,7 @@ def print_module(header: str, codes: list[KernelCode], constants: dict[str, str]
     for code in codes:
         parts.append("")
         parts.append(print_function(code))
+    for source in extra:
+        parts.append("")
+        parts.append(source)
     return "\n".join(parts).rstrip() + "\n"

@@ -57,3 +57,29 @@ def test_headers_carry_signature_and_do_not_edit():
         head = (ROOT / "generated" / name).read_text().splitlines()[:4]
         text = "\n".join(head)
         assert "DO NOT EDIT" in text and f"sha256:{sig}" in text, name
+
+
+def _signature_of(folder: Path) -> str:
+    run = subprocess.run([sys.executable, "-c",
+                          "from codegen import generate; print(generate.signature())"],
+                         cwd=folder, check=True, capture_output=True, text=True)
+    return run.stdout.strip()
+
+
+def test_signature_covers_what_determines_the_output_and_nothing_else(tmp_path):
+    # A copy of codegen/ with one edit at a time: editing a check (verify.py) or the
+    # command line keeps byte-identical kernels fresh; editing a printer does not.
+    import shutil
+
+    base = tmp_path / "base"
+    shutil.copytree(ROOT / "codegen", base / "codegen",
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    original = _signature_of(base)
+    assert original == generate.signature()
+    for name, should_change in (("verify.py", False), ("__main__.py", False),
+                                ("print_c.py", True), ("ghm.py", True)):
+        path = base / "codegen" / name
+        text = path.read_text()
+        path.write_text(text + "\n# an edit\n")
+        assert (_signature_of(base) != original) == should_change, name
+        path.write_text(text)

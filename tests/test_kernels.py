@@ -6,6 +6,13 @@ in NumPy, with 4-point Gauss-Legendre quadrature (exact for these degree <= 6 in
 
 from __future__ import annotations
 
+import importlib.util
+import os
+import shutil
+import subprocess
+import sys
+import textwrap
+
 import numpy as np
 import pytest
 
@@ -111,6 +118,20 @@ def test_ghm_modulus_limits():
     assert gen.ghm_modulus(1e12j, 5e5, terms).real == pytest.approx(5e5 * 7, rel=1e-6)
 
 
+def test_ghm_modulus_matches_eq18_closed_form():
+    # Reference: Eq. (18) written out here term by term, at random s on and off the
+    # frequency axis, three terms, any shape of s.
+    rng = np.random.default_rng(7)
+    terms = np.array([[6.0, 4.0, 1e4], [2.5, 0.3, 400.0], [0.7, 1.5, 3e5]])
+    s = rng.uniform(-1e3, 1e3, (4, 5)) + 1j * rng.uniform(0, 1e6, (4, 5))
+    expected = np.full(s.shape, 1.0 + 0j)
+    for a, z, w in terms:
+        expected += a * (s**2 + 2 * z * w * s) / (s**2 + 2 * z * w * s + w**2)
+    got = gen.ghm_modulus(s, 5e5, terms)
+    assert got.shape == s.shape
+    np.testing.assert_allclose(got, 5e5 * expected, rtol=1e-13)
+
+
 def test_kernel_rejects_bad_shape():
     with pytest.raises(ValueError, match=r"shape \(n, 13\)"):
         gen.treated_mass(np.zeros((3, 12)))
@@ -125,3 +146,91 @@ def test_unknown_backend_is_an_error():
 def test_c_backend_is_built_in_ci():
     # A failed cffi build would otherwise only skip the C tests.
     assert kernels.c_available() and kernels.default_backend() == "c"
+
+
+def _build_extension(folder, name):
+    """Compile ``folder/kernels.c`` as extension ``name`` (as setup.py does) and import it."""
+    pytest.importorskip("cffi")
+    from acld._c_build import make_ffibuilder
+
+    ffi = make_ffibuilder(folder, name, ("-O0", "-std=c99"))
+    library = ffi.compile(tmpdir=str(folder))
+    spec = importlib.util.spec_from_file_location(name, library)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="module")
+def tampered_extension(tmp_path_factory):
+    """A library built from a kernels.c whose stiffness entry K[0, 0] was scaled by 1.01,
+    the source then restored: the stale build of issue 10."""
+    if shutil.which("gcc") is None and shutil.which("cc") is None:
+        pytest.skip("no C compiler")
+    folder = tmp_path_factory.mktemp("tampered")
+    for name in ("kernels.c", "kernels.h"):
+        shutil.copy(kernels.SOURCE_FOLDER / name, folder / name)
+    source = (folder / "kernels.c").read_text()
+    line = "        o[0] = t3;\n"
+    assert source.count(line) >= 1
+    (folder / "kernels.c").write_text(source.replace(line, "        o[0] = 1.01*t3;\n", 1))
+    return folder, _build_extension(folder, "_acld_tampered_kernels")
+
+
+def test_runtime_refuses_a_library_built_from_other_sources(tampered_extension):
+    folder, ext = tampered_extension
+    params = random_treated_params(3, seed=4)
+    out = np.empty((3, 8, 8))
+    ext.lib.treated_stiffness(3, ext.ffi.from_buffer("double[]", params),
+                              ext.ffi.from_buffer("double[]", out))
+    reference = gen.treated_stiffness(params)
+    # The tamper is real: this library computes other numbers than the generated source.
+    np.testing.assert_allclose(out[:, 0, 0], 1.01 * reference[:, 0, 0], rtol=1e-12)
+    reason = kernels.stale_reason(ext)  # against the installed, untampered sources
+    assert reason is not None and "stale" in reason and "make install" in reason
+    assert "\n" not in reason
+    # Against the sources it was built from, the same library is accepted.
+    assert kernels.stale_reason(ext, folder) is None
+
+
+def test_runtime_accepts_a_library_built_from_the_installed_sources(tmp_path):
+    if shutil.which("gcc") is None and shutil.which("cc") is None:
+        pytest.skip("no C compiler")
+    for name in ("kernels.c", "kernels.h"):
+        shutil.copy(kernels.SOURCE_FOLDER / name, tmp_path / name)
+    ext = _build_extension(tmp_path, "_acld_fresh_kernels")
+    assert kernels.stale_reason(ext) is None
+
+
+def test_stale_library_warns_once_falls_back_and_refuses_backend_c(tampered_extension):
+    # The real import path: the stale library stands in for acld._kernels_c before acld
+    # is imported, in a fresh interpreter.
+    folder, _ = tampered_extension
+    library = next(folder.glob("_acld_tampered_kernels*.so"))
+    script = textwrap.dedent(f"""
+        import importlib.util, sys, warnings
+        spec = importlib.util.spec_from_file_location("_acld_tampered_kernels", {str(library)!r})
+        stale = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(stale)
+        sys.modules["acld._kernels_c"] = stale
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            import acld
+            from acld import kernels
+            from acld.cli import main
+            print("default", kernels.default_backend())
+            print("modes", main(["modes", "--paper", "structure1"]))
+        print("warnings", len(caught))
+        print("warning", caught[0].message)
+        print("backend_c", main(["modes", "--paper", "structure1", "--backend", "c"]))
+    """)
+    run = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                         env={**os.environ, "OPENBLAS_NUM_THREADS": "1"}, timeout=120)
+    assert run.returncode == 0, run.stderr
+    out = run.stdout
+    assert "default numpy" in out and "modes 0" in out and "warnings 1" in out
+    assert "stale" in out.split("warning ", 2)[-1] and "make install" in out
+    assert "backend_c 2" in out
+    errors = [l for l in run.stderr.splitlines() if l.startswith("acld: error:")]
+    assert len(errors) == 1 and "backend 'c'" in errors[0] and "stale" in errors[0]
+    assert "Traceback" not in run.stderr
