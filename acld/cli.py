@@ -81,8 +81,15 @@ def _modes(args) -> int:
 def _reduce(args) -> int:
     from . import reduce_model
     from .controllability import check_controllability
-    from .export import save_model
+    from .export import MODEL_SUFFIXES, save_by_suffix
+    from .figures import check_figure_path
+    from .files import check_output_path
 
+    # Both output paths are checked before the work; the model's format follows its ending.
+    if args.output is not None:
+        check_output_path(args.output, "--output", suffixes=MODEL_SUFFIXES)
+    if args.bode is not None:
+        check_figure_path(args.bode, "--bode")
     name, config = _load(args)
     red = reduce_model(config, n_modes=args.modes, normalisation=args.normalisation,
                        correction=args.correction, tol=args.tol,
@@ -90,7 +97,7 @@ def _reduce(args) -> int:
     model = red.reduced
     report = check_controllability(model)
     if args.output:
-        save_model(model, args.output)
+        save_by_suffix(model, args.output)
     if args.bode:
         _bode_figure(red, args.bode, name)
     summary = {
@@ -322,11 +329,13 @@ def build_parser() -> argparse.ArgumentParser:
     reduce = sub.add_parser("reduce", help="condensed + truncated modal model (.npz)")
     model_args(reduce)
     reduce.add_argument("--modes", type=int, default=4, help="retained modes (default 4)")
-    reduce.add_argument("--output", help="write the model to this .npz file")
+    reduce.add_argument("--output", help="write the model to this file: .npz (acld, NumPy) "
+                        "or .mat (MATLAB)")
     reduce.add_argument("--normalisation", choices=NORMALISATIONS, default="reference")
     reduce.add_argument("--correction", choices=CORRECTIONS, default="none",
                         help="quasi-static correction of the truncation (default none)")
-    reduce.add_argument("--bode", help="write a Bode plot (full vs reduced) to this PNG")
+    reduce.add_argument("--bode", help="write a Bode plot (full vs reduced) to this .png, .pdf "
+                        "or .svg")
     reduce.add_argument("--json", action="store_true")
     reduction_args(reduce)
     reduce.set_defaults(run=_reduce)

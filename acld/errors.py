@@ -35,3 +35,8 @@ class NumericalError(AcldError):
 class OutputError(AcldError):
     """An output file or folder cannot be written as asked (missing folder, a folder
     where a file is expected, disk full, ...)."""
+
+
+class ModelFileError(AcldError):
+    """A model file is not a valid acld model (unreadable, too large, wrong shapes,
+    non-finite values, ...); the message names the file and the rule it breaks."""

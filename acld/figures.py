@@ -1,28 +1,99 @@
-"""Figures (matplotlib, Agg backend), each written atomically as PNG.
+"""Figures (matplotlib, Agg backend), each written atomically in the format of its ending.
 
-Imported only by the commands that draw, so that ``import acld`` and the modal commands
-stay free of matplotlib.
+matplotlib is imported by the first figure drawn, not by this module, so that the command
+line can check a figure path (:func:`check_figure_path`) before any work, and
+``import acld`` and the modal commands stay free of matplotlib.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from .files import check_output_path, write_atomic
 
-from .files import write_atomic  # noqa: E402
+#: File ending -> matplotlib format of the figures this module writes.
+FIGURE_FORMATS = {".png": "png", ".pdf": "pdf", ".svg": "svg"}
+
+
+def check_figure_path(path: str | Path, option: str = "figure") -> Path:
+    """Check that ``path`` can be written and ends in ``.png``, ``.pdf`` or ``.svg``.
+
+    Cheap (no matplotlib): call it before the work that produces the figure.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The figure file.
+    option : str
+        The option name for the message (e.g. ``--bode``).
+
+    Returns
+    -------
+    pathlib.Path
+
+    Raises
+    ------
+    OutputError
+        For another ending, or a path that cannot be written.
+    """
+    return check_output_path(path, option, suffixes=tuple(FIGURE_FORMATS))
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
 
 
 def save_figure(fig, path: str | Path) -> Path:
-    """Write ``fig`` to ``path`` (PNG) atomically and close it."""
+    """Write ``fig`` to ``path`` atomically, in the format of its ending, and close it.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure.
+    path : str or pathlib.Path
+        Ends in ``.png``, ``.pdf`` or ``.svg``.
+
+    Returns
+    -------
+    pathlib.Path
+    """
     try:
-        return write_atomic(path, lambda f: fig.savefig(f, format="png", dpi=110))
+        path = check_figure_path(path)
+        fmt = FIGURE_FORMATS[path.suffix.lower()]
+        return write_atomic(path, lambda f: fig.savefig(f, format=fmt, dpi=110))
     finally:
-        plt.close(fig)
+        _pyplot().close(fig)
+
+
+def bode_phase_deg(frf: np.ndarray) -> np.ndarray:
+    """Phase of an FRF in degrees, unwrapped, with its value at the first (lowest)
+    frequency in ``(-360, 0]``.
+
+    Every curve of a Bode plot goes through this one rule, so that curves that agree
+    also lie on each other (``np.unwrap`` alone starts each curve wherever
+    ``np.angle`` puts its first point, +180 or -180 for a negative static gain).
+
+    Parameters
+    ----------
+    frf : numpy.ndarray of complex
+        Values on an ascending frequency axis.
+
+    Returns
+    -------
+    numpy.ndarray
+        Degrees, continuous along the axis.
+    """
+    phase = np.degrees(np.unwrap(np.angle(frf)))
+    if phase.size:
+        phase = phase - 360.0 * np.ceil(phase[0] / 360.0)
+    return phase
 
 
 def plot_bode(frequencies_hz: np.ndarray, curves: dict[str, np.ndarray], title: str,
@@ -33,18 +104,19 @@ def plot_bode(frequencies_hz: np.ndarray, curves: dict[str, np.ndarray], title: 
     ----------
     frequencies_hz : numpy.ndarray
     curves : dict
-        Label -> complex FRF at ``frequencies_hz``.
+        Label -> complex FRF at ``frequencies_hz``; the phase of each is drawn by
+        :func:`bode_phase_deg` (unwrapped, in ``(-360, 0]`` at the lowest frequency).
     title : str
     path : str or pathlib.Path
     resonances_hz : numpy.ndarray, optional
         Marked with dotted lines.
     """
-    fig, (ax_m, ax_p) = plt.subplots(2, 1, sharex=True, figsize=(7.5, 6.0))
+    check_figure_path(path)
+    fig, (ax_m, ax_p) = _pyplot().subplots(2, 1, sharex=True, figsize=(7.5, 6.0))
     styles = ["-", "--", ":", "-."]
     for i, (label, g) in enumerate(curves.items()):
         ax_m.loglog(frequencies_hz, np.abs(g), styles[i % 4], label=label, lw=1.4)
-        ax_p.semilogx(frequencies_hz, np.degrees(np.unwrap(np.angle(g))), styles[i % 4],
-                      lw=1.4)
+        ax_p.semilogx(frequencies_hz, bode_phase_deg(g), styles[i % 4], lw=1.4)
     for f in ([] if resonances_hz is None else resonances_hz):
         for ax in (ax_m, ax_p):
             ax.axvline(f, color="0.8", lw=0.8, ls=":")
@@ -69,9 +141,10 @@ def plot_time(curves: dict[str, tuple[np.ndarray, np.ndarray]], ylabel: str, tit
         Label -> ``(time_s, values)``.
     ylabel, title : str
     path : str or pathlib.Path
-        PNG written atomically.
+        Written atomically, format from the ending (``.png``, ``.pdf``, ``.svg``).
     """
-    fig, ax = plt.subplots(figsize=(7.5, 3.8))
+    check_figure_path(path)
+    fig, ax = _pyplot().subplots(figsize=(7.5, 3.8))
     for label, (t, y) in curves.items():
         ax.plot(t, y, lw=1.0, label=label)
     ax.set_xlabel("time (s)")
@@ -96,7 +169,8 @@ def plot_spectrum(curves: dict[str, tuple[np.ndarray, np.ndarray]], title: str,
     f_max : float
         Upper end of the frequency axis (Hz).
     """
-    fig, ax = plt.subplots(figsize=(7.5, 3.8))
+    check_figure_path(path)
+    fig, ax = _pyplot().subplots(figsize=(7.5, 3.8))
     for label, (f, a) in curves.items():
         keep = f <= f_max
         ax.plot(f[keep], a[keep], lw=1.0, label=label)
@@ -119,7 +193,8 @@ def plot_histories(curves: dict[str, np.ndarray], title: str, path: str | Path) 
     title : str
     path : str or pathlib.Path
     """
-    fig, ax = plt.subplots(figsize=(7.0, 3.8))
+    check_figure_path(path)
+    fig, ax = _pyplot().subplots(figsize=(7.0, 3.8))
     for label, values in curves.items():
         x, y = values
         ax.plot(x, y, lw=1.2, label=label, marker=".", ms=3)

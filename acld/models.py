@@ -13,6 +13,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .checks import integer, one_of
+from .errors import ModelError
+
 OUTPUT_NAMES = ("tip displacement (m)", "tip velocity (m/s)")
 #: Row of ``C`` (and ``D``) of each output.
 TIP_DISPLACEMENT, TIP_VELOCITY = 0, 1
@@ -142,8 +145,71 @@ class ReducedModel(_InputRoles):
         """``B`` of the disturbance force (N), shape ``(n_states,)``."""
         return self.b[:, self.disturbance_column]
 
-    def to_statespace(self):
-        """This model as a ``scipy.signal.StateSpace`` (inputs in V and N)."""
+    def to_statespace(self, input=None, output=None):
+        """This model, or one input-output channel of it, as a ``scipy.signal.StateSpace``.
+
+        ``B`` and ``D`` are in physical units: the patch voltages in V (columns
+        :attr:`voltage_columns`), then the disturbance force in N (column
+        :attr:`disturbance_column`, the last). An LQR weight ``R`` of this project weighs
+        the voltage in units of ``V_ref = voltage_scale`` (100 V by default): design with
+        :meth:`control_input_matrix`, not with ``B``, which includes the disturbance.
+        ``scipy.signal.bode`` and ``freqresp`` need one input and one output: select them.
+
+        Parameters
+        ----------
+        input : int or str, optional
+            Input index or name (one of :attr:`input_names`); all inputs if omitted.
+        output : int or str, optional
+            Output index or name (one of :attr:`output_names`, e.g. ``TIP_DISPLACEMENT``);
+            all outputs if omitted.
+
+        Returns
+        -------
+        scipy.signal.StateSpace
+
+        Raises
+        ------
+        ModelError
+            For an unknown name or an index out of range.
+        """
         from scipy.signal import StateSpace
 
-        return StateSpace(self.a, self.b, self.c, self.d)
+        columns = _channels("input", input, self.input_names)
+        rows = _channels("output", output, self.output_names)
+        return StateSpace(self.a, self.b[:, columns], self.c[rows], self.d[np.ix_(rows, columns)])
+
+    def to_control(self):
+        """This model as a python-control ``StateSpace`` with named inputs, outputs, states.
+
+        Inputs are the patch voltages in V, then the disturbance force in N (the last
+        input, :attr:`disturbance_column`): a gain designed with ``control.lqr`` on all of
+        ``B`` would "control" with the disturbance. Use ``sys[:, :n_voltages]`` (or
+        :meth:`control_input_matrix`, voltage in units of ``V_ref = voltage_scale``, what
+        this project's ``R`` weighs) for the design. Needs the optional ``control``
+        package (``pip install 'acld[control]'``).
+
+        Returns
+        -------
+        control.StateSpace
+
+        Raises
+        ------
+        ModelError
+            If python-control is not installed.
+        """
+        try:
+            import control
+        except ImportError:
+            raise ModelError("to_control: python-control is not installed "
+                             "(pip install 'acld[control]')") from None
+        return control.ss(self.a, self.b, self.c, self.d, inputs=list(self.input_names),
+                          outputs=list(self.output_names), states=list(self.state_names))
+
+
+def _channels(kind: str, key, names: tuple) -> list[int]:
+    """Indices selected by ``key`` (an index or a name; ``None`` for all)."""
+    if key is None:
+        return list(range(len(names)))
+    if isinstance(key, str):
+        return [names.index(one_of(kind, key, names))]
+    return [integer(kind, key, minimum=0, maximum=len(names) - 1)]

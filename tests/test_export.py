@@ -3,13 +3,21 @@
 from __future__ import annotations
 
 import json
+import os
+import stat
+import subprocess
+import sys
+import warnings
+import zipfile
 
 import numpy as np
 import pytest
 
 import acld
 from acld.cli import main
-from acld.export import load_model, save_model
+from acld.errors import ModelFileError
+from acld.export import load_model, save_matlab, save_model
+from acld.files import write_text_atomic
 
 
 def test_round_trip(tmp_path):
@@ -90,3 +98,399 @@ def test_cli_lqr_bad_weights(capsys):
     assert "--q: needs 1 or 8 values" in capsys.readouterr().err
     assert main(["lqr", "--paper", "structure1", "--r", "-1"]) == 2
     assert "R: must be positive definite" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------------------------------
+# A beam the paper never printed: two patches (one at the root), two GHM terms.
+
+TWO_PATCHES = """
+[beam]
+length = 0.3
+width = 0.0127
+thickness = 0.002
+youngs_modulus = 7.1e10
+density = 2700.0
+
+[mesh]
+elements = 10
+
+[[patches]]
+start = 0.0
+length = 0.06
+
+[patches.viscoelastic]
+thickness = 0.00025
+density = 1250.0
+g_inf = 5.0e5
+ghm = [ { alpha = 6.0, zeta = 4.0, omega = 1.0e4 }, { alpha = 2.0, zeta = 1.0, omega = 3.0e3 } ]
+
+[patches.piezo]
+thickness = 0.000762
+youngs_modulus = 7.4e10
+density = 7600.0
+d31 = -1.75e-10
+
+[[patches]]
+start = 0.15
+length = 0.09
+
+[patches.viscoelastic]
+thickness = 0.0003
+density = 1250.0
+g_inf = 4.0e5
+ghm = [ { alpha = 5.0, zeta = 3.0, omega = 2.0e4 }, { alpha = 1.0, zeta = 0.5, omega = 800.0 } ]
+
+[patches.piezo]
+thickness = 0.0005
+youngs_modulus = 7.4e10
+density = 7600.0
+d31 = -1.75e-10
+"""
+
+
+@pytest.fixture(scope="module")
+def two_patch_model():
+    # The export is under test, not the condensation: its default tolerance (5e-5) is not
+    # reached on this beam (last change of R 2.7e-3), 1e-3 is.
+    return acld.reduce_model(acld.loads_config(TWO_PATCHES), n_modes=3, tol=1e-3).reduced
+
+
+@pytest.fixture(scope="module")
+def saved(two_patch_model, tmp_path_factory):
+    """A valid model file and its arrays, to be broken one rule at a time."""
+    path = save_model(two_patch_model, tmp_path_factory.mktemp("valid") / "m.npz")
+    with np.load(path) as data:
+        arrays = {k: data[k] for k in data.files}
+    return path, arrays
+
+
+def _variant(tmp_path, arrays, name="bad.npz", **changes):
+    """A model file like ``arrays`` with some arrays replaced (None: removed)."""
+    out = {**arrays, **changes}
+    out = {k: v for k, v in out.items() if v is not None}
+    path = tmp_path / name
+    np.savez(path, **out)
+    return path
+
+
+def _meta(arrays, **changes):
+    meta = {**json.loads(str(arrays["metadata"])), **changes}
+    return np.array(json.dumps({k: v for k, v in meta.items() if v is not None}))
+
+
+def _refused(path, rule):
+    with pytest.raises(ModelFileError) as info:
+        load_model(path)
+    message = str(info.value)
+    assert str(path) in message and rule in message, message
+    assert "\n" not in message
+
+
+def test_round_trip_of_a_two_patch_model(two_patch_model, saved):
+    back = load_model(saved[0])
+    for name in ("a", "b", "c", "d", "eigenvalues", "frequencies_hz", "damping_ratios",
+                 "state_scale"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(two_patch_model, name))
+    assert back.input_names == two_patch_model.input_names
+    assert back.voltage_ratings_v == two_patch_model.voltage_ratings_v
+    meta = json.loads(str(saved[1]["metadata"]))
+    # The file says which column is the disturbance and what R weighs.
+    assert meta["disturbance_column"] == 2 and meta["voltage_columns"] == [0, 1]
+    assert meta["input_units"] == ["V", "V", "N"]
+    assert "V_ref = 100 V" in meta["units_note"] and "disturbance" in meta["units_note"]
+
+
+def test_load_refuses_files_that_are_not_npz_archives(tmp_path, saved):
+    npy = tmp_path / "a.npz"
+    np.save(npy.with_suffix(".npy"), saved[1]["A"])
+    npy.with_suffix(".npy").rename(npy)
+    _refused(npy, "single .npy array")
+    text = tmp_path / "text.npz"
+    text.write_text("A = [1, 2]\n")
+    _refused(text, "not a readable .npz")
+    empty = tmp_path / "empty.npz"
+    empty.write_bytes(b"")
+    _refused(empty, "empty file")
+    _refused(tmp_path, "is a folder")
+    fifo = tmp_path / "fifo.npz"
+    os.mkfifo(fifo)
+    _refused(fifo, "not a regular file")  # and does not hang on open()
+
+
+def test_load_refuses_truncated_and_corrupt_archives(tmp_path, saved, two_patch_model):
+    whole = saved[0].read_bytes()
+    for cut in (len(whole) // 2, len(whole) - 10):
+        path = tmp_path / f"cut{cut}.npz"
+        path.write_bytes(whole[:cut])
+        _refused(path, "not a readable .npz")
+    # A compressed archive with bytes of a member's deflate stream overwritten: the
+    # directory is intact, the data is not (zlib error or CRC mismatch when read).
+    packed = tmp_path / "packed.npz"
+    np.savez_compressed(packed, **saved[1])
+    data = bytearray(packed.read_bytes())
+    with zipfile.ZipFile(packed) as archive:
+        info = archive.getinfo("A.npy")
+    start = info.header_offset + 30 + len(info.filename) + len(info.extra) + 20
+    data[start:start + 40] = bytes(40)
+    packed.write_bytes(bytes(data))
+    _refused(packed, "truncated or corrupt")
+
+
+def test_load_refuses_a_member_whose_header_declares_more_than_it_holds(tmp_path, saved):
+    path = tmp_path / "short.npz"
+    with zipfile.ZipFile(path, "w") as archive:
+        for key, value in saved[1].items():
+            with archive.open(f"{key}.npy", "w") as f:
+                if key == "A":
+                    big = {"descr": "<f8", "fortran_order": False, "shape": (10**5, 10**5)}
+                    np.lib.format.write_array_header_1_0(f, big)
+                    f.write(bytes(64))
+                else:
+                    np.lib.format.write_array(f, value, allow_pickle=False)
+    _refused(path, "A: header declares 80000000000 bytes")
+
+
+def test_load_refuses_an_archive_that_inflates_beyond_the_cap(tmp_path, saved):
+    # A zip bomb: 300 MiB of zeros compress to a few hundred kB; refused from the
+    # declared sizes, before any member is read.
+    path = tmp_path / "bomb.npz"
+    chunk = bytes(16 * 2**20)
+    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED,
+                         compresslevel=1) as archive:
+        for key, value in saved[1].items():
+            with archive.open(f"{key}.npy", "w", force_zip64=True) as f:
+                np.lib.format.write_array(f, value, allow_pickle=False)
+                if key == "state_scale":
+                    for _ in range(300 // 16 + 1):
+                        f.write(chunk)
+    assert path.stat().st_size < 2 * 2**20
+    _refused(path, "over the 268435456 byte limit")
+
+
+def test_load_refuses_bad_metadata(tmp_path, saved):
+    arrays = saved[1]
+    _refused(_variant(tmp_path, arrays, metadata=np.array("{not json")), "not valid JSON")
+    _refused(_variant(tmp_path, arrays, metadata=np.array("[1, 2]")), "must be a JSON object")
+    deep = "[" * 100000 + "]" * 100000
+    _refused(_variant(tmp_path, arrays, metadata=np.array(deep)), "metadata")
+    _refused(_variant(tmp_path, arrays, metadata=np.arange(3.0)), "one JSON string")
+    _refused(_variant(tmp_path, arrays, metadata=_meta(arrays, format_version=7)),
+             "unsupported format version 7")
+    _refused(_variant(tmp_path, arrays, metadata=_meta(arrays, state_names=None)),
+             "metadata: missing state_names")
+    _refused(_variant(tmp_path, arrays, metadata=_meta(arrays, voltage_scale=-100)),
+             "voltage_scale must be a positive finite number")
+    _refused(_variant(tmp_path, arrays, metadata=_meta(arrays, input_names=["u"])),
+             "input_names must have 3 names")
+    _refused(_variant(tmp_path, arrays, metadata=_meta(arrays, static_correction="yes")),
+             "static_correction must be true or false")
+
+
+def test_load_refuses_missing_arrays(tmp_path, saved):
+    _refused(_variant(tmp_path, saved[1], B=None, eigenvalues=None),
+             "not an acld model (missing B, eigenvalues)")
+
+
+def test_load_refuses_wrong_shapes(tmp_path, saved):
+    arrays = saved[1]
+    a, b, c, d = (arrays[k] for k in "ABCD")
+    n, m = b.shape
+    cases = {
+        "A: must be a square": dict(A=a[:, :-1]),
+        "B: must be n x m": dict(B=b[:-1]),
+        "B: must be n x m with n = 6 and m >= 2": dict(B=b[:, :1], D=d[:, :1]),
+        "C: must be p x n": dict(C=c[:, :-1]),
+        f"D: must have shape (2, {m})": dict(D=d[:, :-1]),
+        "eigenvalues: must be a vector of 1 to n/2": dict(
+            eigenvalues=np.concatenate([arrays["eigenvalues"]] * 2)),
+        "frequencies_hz: must have shape (3,)": dict(frequencies_hz=arrays["frequencies_hz"][:2]),
+        "state_scale: must have shape (6,)": dict(state_scale=arrays["state_scale"][:4]),
+    }
+    assert n == 6
+    for rule, change in cases.items():
+        _refused(_variant(tmp_path, arrays, **change), rule)
+
+
+def test_load_refuses_non_finite_and_non_real_values(tmp_path, saved):
+    arrays = saved[1]
+    a = arrays["A"].copy()
+    a[1, 2] = np.nan
+    _refused(_variant(tmp_path, arrays, A=a), "A: must be finite")
+    b = arrays["B"].copy()
+    b[0, -1] = np.inf
+    _refused(_variant(tmp_path, arrays, B=b), "B: must be finite")
+    lam = arrays["eigenvalues"].copy()
+    lam[0] = complex(np.nan, 1.0)
+    _refused(_variant(tmp_path, arrays, eigenvalues=lam), "eigenvalues: must be finite")
+    _refused(_variant(tmp_path, arrays, A=arrays["A"] + 1j), "A: must be real numbers")
+    _refused(_variant(tmp_path, arrays, A=arrays["A"].astype(str)), "A: must be real numbers")
+    _refused(_variant(tmp_path, arrays, eigenvalues=np.array(["x"] * 3)),
+             "eigenvalues: must be numbers")
+    objects = np.empty(arrays["C"].shape, dtype=object)
+    objects[...] = 1.0
+    _refused(_variant(tmp_path, arrays, C=objects), "C: object arrays are not allowed")
+
+
+def test_write_honours_the_umask(tmp_path):
+    # An ordinary open() gives 0666 less the umask; so must an atomic write.
+    old = os.umask(0o022)
+    try:
+        write_text_atomic(tmp_path / "a.txt", "x")
+        os.umask(0o077)
+        write_text_atomic(tmp_path / "b.txt", "x")
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE((tmp_path / "a.txt").stat().st_mode) == 0o644
+    assert stat.S_IMODE((tmp_path / "b.txt").stat().st_mode) == 0o600
+
+
+# ---------------------------------------------------------------------------------------
+# Interop: MATLAB, scipy.signal, python-control.
+
+def _frf(model, omega):
+    """C (j w I - A)^-1 B + D by a direct solve, (n_freq, outputs, inputs)."""
+    eye = np.eye(model.n_states)
+    return np.stack([model.c @ np.linalg.solve(1j * w * eye - model.a, model.b) + model.d
+                     for w in omega])
+
+
+def test_save_matlab_round_trip(two_patch_model, tmp_path):
+    scipy_io = pytest.importorskip("scipy.io")
+    model = two_patch_model
+    path = save_matlab(model, tmp_path / "m.mat")
+    m = scipy_io.loadmat(path)
+    for key, value in (("A", model.a), ("B", model.b), ("C", model.c), ("D", model.d)):
+        np.testing.assert_array_equal(m[key], value)
+    names = [str(x[0]) for x in m["input_names"][:, 0]]
+    assert names == list(model.input_names)
+    assert [str(x[0]) for x in m["state_names"][:, 0]] == list(model.state_names)
+    assert [str(x[0]) for x in m["input_units"][:, 0]] == ["V", "V", "N"]
+    assert [str(x[0]) for x in m["output_units"][:, 0]] == ["m", "m/s"]
+    # 1-based columns, as MATLAB indexes: the last is the tip force.
+    column = int(m["disturbance_column"][0, 0])
+    assert column == 3 and names[column - 1] == "tip force (N)"
+    np.testing.assert_array_equal(m["B"][:, column - 1], model.disturbance_input())
+    assert m["voltage_columns"].ravel().tolist() == [1.0, 2.0]
+    assert float(m["voltage_scale"][0, 0]) == 100.0
+    assert float(m["d_ref"][0, 0]) == model.reference_displacement
+    assert str(m["normalisation"][0]) == model.normalisation
+    assert "V_ref = 100 V" in str(m["units_note"][0])
+
+
+def test_cli_reduce_output_format_follows_the_ending(tmp_path, capsys):
+    scipy_io = pytest.importorskip("scipy.io")
+    mat = tmp_path / "m.mat"
+    assert main(["reduce", "--paper", "structure3", "--output", str(mat)]) == 0
+    assert scipy_io.loadmat(mat)["A"].shape == (8, 8)
+    capsys.readouterr()
+    # Another ending is refused before any work, and nothing is written.
+    good = tmp_path / "ok.npz"
+    assert main(["reduce", "--paper", "structure3", "--output", str(tmp_path / "m.txt")]) == 2
+    assert "--output" in capsys.readouterr().err
+    assert main(["reduce", "--paper", "structure3", "--output", str(good),
+                 "--bode", str(tmp_path / "b.jpg")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--bode" in err and ".png or .pdf or .svg" in err
+    assert not good.exists()
+
+
+def test_to_statespace_selects_one_channel_for_scipy_bode(two_patch_model):
+    signal = pytest.importorskip("scipy.signal")
+    model = two_patch_model
+    # What the README's route ran into: bode needs one input and one output.
+    with pytest.raises(ValueError), warnings.catch_warnings():
+        warnings.simplefilter("ignore", signal.BadCoefficients)
+        signal.bode(model.to_statespace())
+    omega = 2 * np.pi * np.array([5.0, 40.0, 300.0])
+    reference = _frf(model, omega)
+    for inp, out in ((0, "tip displacement (m)"), ("voltage patch 1 (V)", 0),
+                     ("tip force (N)", 1)):
+        siso = model.to_statespace(input=inp, output=out)
+        with warnings.catch_warnings():
+            # scipy converts to a transfer function and warns that the numerator's
+            # leading coefficients are ~0 (D = 0); the values are checked below.
+            warnings.simplefilter("ignore", signal.BadCoefficients)
+            _, magnitude_db, _ = signal.bode(siso, w=omega)
+        i = inp if isinstance(inp, int) else model.input_names.index(inp)
+        o = out if isinstance(out, int) else model.output_names.index(out)
+        # scipy goes through a transfer function: measured agreement 7e-8 relative.
+        np.testing.assert_allclose(10 ** (magnitude_db / 20), np.abs(reference[:, o, i]),
+                                   rtol=3e-7)
+    with pytest.raises(acld.ModelError, match="input: unknown 'voltage'"):
+        model.to_statespace(input="voltage")
+    with pytest.raises(acld.ModelError, match="output: must be <= 1"):
+        model.to_statespace(output=2)
+
+
+def test_to_control_names_every_signal(two_patch_model):
+    control = pytest.importorskip("control")
+    model = two_patch_model
+    sys = model.to_control()
+    assert list(sys.input_labels) == list(model.input_names)
+    assert list(sys.output_labels) == list(model.output_names)
+    assert list(sys.state_labels) == list(model.state_names)
+    omega = 2 * np.pi * np.array([5.0, 40.0, 300.0])
+    response = np.moveaxis(sys.frequency_response(omega).complex, -1, 0)
+    # python-control evaluates the same resolvent: measured identical to the last bit.
+    np.testing.assert_allclose(response, _frf(model, omega), rtol=1e-12)
+    # The design plant is the voltage inputs only, in units of V_ref (what R weighs).
+    voltages = sys[:, list(range(model.n_voltages))]
+    np.testing.assert_allclose(voltages.B * model.voltage_scale, model.control_input_matrix())
+
+
+def test_to_control_without_python_control_is_a_clear_error(two_patch_model, monkeypatch):
+    import builtins
+
+    real_import = builtins.__import__
+
+    def no_control(name, *args, **kwargs):
+        if name == "control":
+            raise ImportError("No module named 'control'")
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_control)
+    with pytest.raises(acld.ModelError, match=r"python-control is not installed"):
+        two_patch_model.to_control()
+
+
+# ---------------------------------------------------------------------------------------
+# Figures: the format follows the ending; one rule for the Bode phase.
+
+def test_figures_follow_the_extension(tmp_path):
+    figures = pytest.importorskip("acld.figures")
+    pytest.importorskip("matplotlib")
+    f = np.logspace(0, 3, 50)
+    g = 1.0 / (1j * 2 * np.pi * f / 100.0 + 1.0)
+    magic = {"png": b"\x89PNG", "pdf": b"%PDF", "svg": b"<?xml"}
+    for suffix, head in magic.items():
+        path = figures.plot_bode(f, {"g": g}, "t", tmp_path / f"b.{suffix}")
+        assert path.read_bytes().startswith(head), suffix
+    with pytest.raises(acld.OutputError, match=r"b\.jpg must end in \.png or \.pdf or \.svg"):
+        figures.plot_bode(f, {"g": g}, "t", tmp_path / "b.jpg")
+    assert not (tmp_path / "b.jpg").exists()
+
+
+def test_check_figure_path_needs_no_matplotlib(tmp_path):
+    script = ("import sys; from acld.figures import check_figure_path; "
+              f"check_figure_path({str(tmp_path / 'x.svg')!r}, '--bode'); "
+              "print('matplotlib' in sys.modules)")
+    run = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                         check=True)
+    assert run.stdout.strip() == "False"
+
+
+def test_bode_phase_starts_in_the_same_turn_for_every_curve():
+    figures = pytest.importorskip("acld.figures")
+    w = np.logspace(-2, 3, 400)
+    s = 1j * w
+    # Closed forms: 1/(s+1) has phase -atan(w); -1/(s+1) has -180 - atan(w) (np.angle
+    # starts it near +180); the undamped-ish 1/(s^2 + 0.02 s + 1) falls from 0 to -180.
+    lag = figures.bode_phase_deg(1 / (s + 1))
+    np.testing.assert_allclose(lag, -np.degrees(np.arctan(w)), atol=1e-9)
+    negative = figures.bode_phase_deg(-1 / (s + 1))
+    np.testing.assert_allclose(negative, -180 - np.degrees(np.arctan(w)), atol=1e-9)
+    resonant = figures.bode_phase_deg(1 / (s**2 + 0.02 * s + 1))
+    expected = -np.degrees(np.arctan2(0.02 * w, 1 - w**2))
+    np.testing.assert_allclose(resonant, expected, atol=1e-9)
+    for phase in (lag, negative, resonant):
+        assert -360 < phase[0] <= 0
