@@ -47,7 +47,8 @@ def stale_reason(extension, source_folder: str | Path = SOURCE_FOLDER) -> str | 
     try:
         built = extension.ffi.string(getattr(extension.lib, SIGNATURE_FUNCTION)()).decode()
     except AttributeError:
-        built = "none"
+        return ("the compiled kernels carry no source signature (built by an older acld); "
+                "run `make install` to rebuild")
     try:
         installed = source_signature(source_folder)
     except OSError as exc:
@@ -67,7 +68,7 @@ def _checked(extension, source_folder: str | Path = SOURCE_FOLDER):
     reason = stale_reason(extension, source_folder)
     if reason is None:
         return extension, None
-    warnings.warn(f"acld: {reason}; using the NumPy kernels", RuntimeWarning, stacklevel=3)
+    warnings.warn(f"acld: {reason}; using the NumPy kernels", RuntimeWarning, stacklevel=2)
     return None, reason
 
 

@@ -60,7 +60,7 @@ def print_function(code: KernelCode) -> str:
 
 
 def print_series_function(code: KernelCode, variable, scale, doc: str) -> str:
-    """Return the source of ``name(variable, scale, terms) = scale * (1 + sum_k f(variable, term_k))``.
+    """Return the source of ``name(x, scale, terms) = scale * (1 + sum_k f(x, term_k))``.
 
     The form of a GHM (or Prony) series such as Eq. (18): ``code`` is the lowered
     per-term expression ``f``, its parameters the columns of ``terms`` (one row per term),
