@@ -21,6 +21,14 @@ def _index(key: tuple[int, ...]) -> str:
     return "[:, " + ", ".join(str(k) for k in key) + "]"
 
 
+def _bind_and_compute(code: KernelCode, printer, array: str) -> list[str]:
+    """Lines naming each used parameter (a column of ``array``), then the temporaries."""
+    lines = [f"    {p.name} = {array}[:, {k}]"
+             for k, p in enumerate(code.spec.parameters) if p in code.used]
+    return lines + [f"    {symbol.name} = {printer.doprint(expr)}"
+                    for symbol, expr in code.temporaries]
+
+
 def print_function(code: KernelCode) -> str:
     """Return the source of one NumPy kernel function."""
     spec = code.spec
@@ -46,11 +54,7 @@ def print_function(code: KernelCode) -> str:
         f"    params = _check_params(params, {n_par}, {spec.name!r})",
         f"    out = _prepare_out(out, (params.shape[0], {shape}), {spec.name!r})",
     ]
-    for k, p in enumerate(spec.parameters):
-        if p in code.used:
-            lines.append(f"    {p.name} = params[:, {k}]")
-    for symbol, expr in code.temporaries:
-        lines.append(f"    {symbol.name} = {printer.doprint(expr)}")
+    lines += _bind_and_compute(code, printer, "params")
     for key, expr in code.slots:
         lines.append(f"    out{_index(key)} = {printer.doprint(expr)}")
     for target, source in code.mirrors:
@@ -89,11 +93,7 @@ def print_series_function(code: KernelCode, variable, scale, doc: str) -> str:
         f"    terms = _check_params(terms, {len(spec.parameters)}, {spec.name!r})",
         f"    {x} = numpy.asarray({x}, dtype=numpy.complex128)[..., None]",
     ]
-    for k, p in enumerate(spec.parameters):
-        if p in code.used:
-            lines.append(f"    {p.name} = terms[:, {k}]")
-    for symbol, expr in code.temporaries:
-        lines.append(f"    {symbol.name} = {printer.doprint(expr)}")
+    lines += _bind_and_compute(code, printer, "terms")
     (_, term), = code.slots
     lines.append(f"    return {g} * (1.0 + numpy.sum({printer.doprint(term)}, axis=-1))")
     return "\n".join(lines) + "\n"
