@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-import tempfile
 from pathlib import Path
 
 from . import generate, verify
@@ -31,20 +30,13 @@ def main(argv: list[str] | None = None) -> int:
         for c in checks:
             print(f"{'PASS' if c.passed else 'FAIL'}  {c.name}: {c.detail}")
         return 0 if all(c.passed for c in checks) else 1
-    with tempfile.TemporaryDirectory() as tmp:
-        generate.write(Path(tmp))
-        stale = [name for name in generate.FILES
-                 if (Path(tmp) / name).read_bytes() != _read(args.out / name)]
+    stale = generate.stale_files(args.out)
     if stale:
         print(f"generated/ is stale: {', '.join(stale)} differ; run `make generate`",
               file=sys.stderr)
         return 1
     print(f"generated/ is up to date ({len(generate.FILES)} files)")
     return 0
-
-
-def _read(path: Path) -> bytes:
-    return path.read_bytes() if path.exists() else b""
 
 
 if __name__ == "__main__":

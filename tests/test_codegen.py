@@ -83,3 +83,32 @@ def test_signature_covers_what_determines_the_output_and_nothing_else(tmp_path):
         path.write_text(text + "\n# an edit\n")
         assert (_signature_of(base) != original) == should_change, name
         path.write_text(text)
+
+
+def test_check_fails_on_a_tampered_file(tmp_path, capsys):
+    import shutil
+
+    from codegen.__main__ import main
+
+    for name in generate.FILES:
+        shutil.copy(ROOT / "generated" / name, tmp_path / name)
+    source = (tmp_path / "kernels.c").read_text()
+    (tmp_path / "kernels.c").write_text(source.replace("o[0] = t3;", "o[0] = 1.01*t3;", 1))
+    assert main(["check", "--out", str(tmp_path)]) == 1
+    assert "kernels.c differ" in capsys.readouterr().err
+
+
+@pytest.mark.skipif(__import__("shutil").which("make") is None, reason="no make")
+def test_check_generated_does_not_build_first(tmp_path):
+    # In a tree without a virtualenv, the check must run before (and without) the
+    # editable install that compiles generated/kernels.c.
+    import shutil
+
+    for name in ("Makefile", "pyproject.toml", "setup.py", "acld/_c_build.py",
+                 "generated/kernels.c", "generated/kernels.h"):
+        (tmp_path / name).parent.mkdir(exist_ok=True)
+        shutil.copy(ROOT / name, tmp_path / name)
+    plan = subprocess.run(["make", "-n", "check-generated"], cwd=tmp_path, check=True,
+                          capture_output=True, text=True).stdout
+    assert "-m codegen check" in plan
+    assert "pip install --quiet -e" not in plan and "setup.py" not in plan
