@@ -215,6 +215,29 @@ def test_load_refuses_files_that_are_not_npz_archives(tmp_path, saved):
     fifo = tmp_path / "fifo.npz"
     os.mkfifo(fifo)
     _refused(fifo, "not a regular file")  # and does not hang on open()
+    huge = tmp_path / "huge.npz"
+    with open(huge, "wb") as f:
+        f.truncate(300 * 2**20)  # sparse: costs no disk
+    _refused(huge, "exceeds the 268435456 byte limit")
+
+
+def _patch_central_entry(path, member, offset, value):
+    """Overwrite 2 bytes at ``offset`` of ``member``'s central-directory record."""
+    data = bytearray(path.read_bytes())
+    name = member.encode()
+    at = data.index(b"PK\x01\x02")
+    while data[at + 46:at + 46 + len(name)] != name:
+        at = data.index(b"PK\x01\x02", at + 4)
+    data[at + offset:at + offset + 2] = value.to_bytes(2, "little")
+    path.write_bytes(bytes(data))
+
+
+def test_load_refuses_encrypted_or_unknown_compression_members(tmp_path, saved):
+    for offset, value, rule in ((8, 0x1, "encrypted"), (10, 99, "compression method")):
+        path = tmp_path / f"patched{offset}.npz"
+        path.write_bytes(saved[0].read_bytes())
+        _patch_central_entry(path, "A.npy", offset, value)
+        _refused(path, rule)
 
 
 def test_load_refuses_truncated_and_corrupt_archives(tmp_path, saved, two_patch_model):
