@@ -260,10 +260,10 @@ def _read_arrays(path: Path) -> dict[str, np.ndarray]:
             raise
         except (zipfile.BadZipFile, EOFError, zlib.error, ValueError, OSError) as exc:
             _fail(path, f"truncated or corrupt archive ({type(exc).__name__}: {exc})")
-        except RuntimeError:  # what zipfile raises for an encrypted member
-            _fail(path, "encrypted archive member (acld never writes one)")
         except NotImplementedError as exc:  # e.g. an unknown compression method
             _fail(path, f"unreadable archive member ({exc})")
+        except RuntimeError:  # what zipfile raises for an encrypted member
+            _fail(path, "encrypted archive member (acld never writes one)")
 
 
 def _real(path: Path, key: str, value: np.ndarray, shape: tuple) -> np.ndarray:

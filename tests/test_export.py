@@ -233,7 +233,8 @@ def _patch_central_entry(path, member, offset, value):
 
 
 def test_load_refuses_encrypted_or_unknown_compression_members(tmp_path, saved):
-    for offset, value, rule in ((8, 0x1, "encrypted"), (10, 99, "compression method")):
+    for offset, value, rule in ((8, 0x1, "encrypted archive member"),
+                                 (10, 99, "compression method")):
         path = tmp_path / f"patched{offset}.npz"
         path.write_bytes(saved[0].read_bytes())
         _patch_central_entry(path, "A.npy", offset, value)
