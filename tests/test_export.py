@@ -151,7 +151,7 @@ d31 = -1.75e-10
 @pytest.fixture(scope="module")
 def two_patch_model():
     # The export is under test, not the condensation: its default tolerance (5e-5) is not
-    # reached on this beam (its last relative change of R stays above 1e-3), 1e-3 is.
+    # reached on this beam in 300 iterations (NumericalError), 1e-3 is.
     return acld.reduce_model(acld.loads_config(TWO_PATCHES), n_modes=3, tol=1e-3).reduced
 
 
