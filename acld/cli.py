@@ -29,15 +29,13 @@ import sys
 import threading
 
 from .errors import AcldError, ConfigError, ModelError
+from .formats import FIGURE_SUFFIXES, MODEL_SUFFIXES
 
 EXIT_USAGE = 2
 #: Exit codes of a run stopped by Ctrl-C (SIGINT) and by SIGTERM: 128 + the signal number.
 EXIT_INTERRUPTED = 128 + signal.SIGINT
 EXIT_TERMINATED = 128 + signal.SIGTERM
 
-#: File endings accepted for ``reduce --output`` (the model) and ``--bode`` (the figure).
-MODEL_SUFFIXES = (".npz",)
-FIGURE_SUFFIXES = (".png",)
 #: What each command's ``--output`` names: a file with one of these endings, or a
 #: ``"folder"``; a command not listed writes a file of any name.
 OUTPUT_KINDS = {"reduce": MODEL_SUFFIXES, "reproduce": "folder"}
@@ -243,8 +241,10 @@ def _reduce_arguments(p) -> None:
 def _reduce(args) -> int:
     from . import reduce_model
     from .controllability import check_controllability
-    from .export import save_model
+    from .export import save_by_suffix
 
+    # Output paths were checked before the work (check_arguments); the model's format
+    # follows its ending.
     name, config = _load(args)
     red = reduce_model(config, n_modes=args.modes, normalisation=args.normalisation,
                        correction=args.correction, method=args.reduction, tol=args.tol,
@@ -253,7 +253,7 @@ def _reduce(args) -> int:
     model = red.reduced
     report = check_controllability(model)
     if args.output is not None:
-        save_model(model, args.output)
+        save_by_suffix(model, args.output)
     if args.bode is not None:
         _bode_figure(red, args.bode, name)
     summary = {

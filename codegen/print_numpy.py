@@ -21,6 +21,14 @@ def _index(key: tuple[int, ...]) -> str:
     return "[:, " + ", ".join(str(k) for k in key) + "]"
 
 
+def _bind_and_compute(code: KernelCode, printer, array: str) -> list[str]:
+    """Lines naming each used parameter (a column of ``array``), then the temporaries."""
+    lines = [f"    {p.name} = {array}[:, {k}]"
+             for k, p in enumerate(code.spec.parameters) if p in code.used]
+    return lines + [f"    {symbol.name} = {printer.doprint(expr)}"
+                    for symbol, expr in code.temporaries]
+
+
 def print_function(code: KernelCode) -> str:
     """Return the source of one NumPy kernel function."""
     spec = code.spec
@@ -46,16 +54,48 @@ def print_function(code: KernelCode) -> str:
         f"    params = _check_params(params, {n_par}, {spec.name!r})",
         f"    out = _prepare_out(out, (params.shape[0], {shape}), {spec.name!r})",
     ]
-    for k, p in enumerate(spec.parameters):
-        if p in code.used:
-            lines.append(f"    {p.name} = params[:, {k}]")
-    for symbol, expr in code.temporaries:
-        lines.append(f"    {symbol.name} = {printer.doprint(expr)}")
+    lines += _bind_and_compute(code, printer, "params")
     for key, expr in code.slots:
         lines.append(f"    out{_index(key)} = {printer.doprint(expr)}")
     for target, source in code.mirrors:
         lines.append(f"    out{_index(target)} = out{_index(source)}")
     lines.append("    return out")
+    return "\n".join(lines) + "\n"
+
+
+def print_series_function(code: KernelCode, variable, scale, doc: str) -> str:
+    """Return the source of ``name(x, scale, terms) = scale * (1 + sum_k f(x, term_k))``.
+
+    The form of a GHM (or Prony) series such as Eq. (18): ``code`` is the lowered
+    per-term expression ``f``, its parameters the columns of ``terms`` (one row per term),
+    ``variable`` broadcast over its own shape (complex), the sum taken over the terms.
+
+    Parameters
+    ----------
+    code : KernelCode
+        The lowered per-term expression (a 1 x 1 matrix).
+    variable, scale : sympy.Symbol
+        The free variable (complex, any shape) and the overall factor (scalar).
+    doc : str
+        The docstring after the summary line (sections, indented by four spaces).
+    """
+    spec = code.spec
+    if spec.output_shape != (1,):
+        raise ValueError(f"{spec.name}: a series term must be 1 x 1, got {spec.output_shape}")
+    printer = _Printer({"fully_qualified_modules": True})
+    x, g = variable.name, scale.name
+    lines = [
+        f"def {spec.name}({x}, {g}, terms):",
+        f'    """{spec.summary}',
+        "",
+        doc.rstrip(),
+        '    """',
+        f"    terms = _check_params(terms, {len(spec.parameters)}, {spec.name!r})",
+        f"    {x} = numpy.asarray({x}, dtype=numpy.complex128)[..., None]",
+    ]
+    lines += _bind_and_compute(code, printer, "terms")
+    (_, term), = code.slots
+    lines.append(f"    return {g} * (1.0 + numpy.sum({printer.doprint(term)}, axis=-1))")
     return "\n".join(lines) + "\n"
 
 
@@ -77,8 +117,21 @@ def _prepare_out(out, shape, name):
 '''
 
 
-def print_module(header: str, codes: list[KernelCode], constants: dict[str, str]) -> str:
-    """Return a whole NumPy module: header, constants, helpers and kernels."""
+def print_module(header: str, codes: list[KernelCode], constants: dict[str, str],
+                 extra: tuple[str, ...] = ()) -> str:
+    """Return a whole NumPy module: header, constants, helpers, kernels, then ``extra``.
+
+    Parameters
+    ----------
+    header : str
+        The signature header (comment lines).
+    codes : list of KernelCode
+        The kernels, in output order.
+    constants : dict
+        Module-level name -> source of its value.
+    extra : tuple of str
+        Further function sources (e.g. from :func:`print_series_function`).
+    """
     parts = [header, '"""Generated element and GHM kernels (NumPy backend)."""', "",
              "import numpy", ""]
     for name, value in constants.items():
@@ -87,4 +140,7 @@ def print_module(header: str, codes: list[KernelCode], constants: dict[str, str]
     for code in codes:
         parts.append("")
         parts.append(print_function(code))
+    for source in extra:
+        parts.append("")
+        parts.append(source)
     return "\n".join(parts).rstrip() + "\n"
