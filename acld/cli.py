@@ -287,6 +287,37 @@ def _reproduce(args) -> int:
     return 0
 
 
+def _fit_ghm(args) -> int:
+    from .files import check_output_path, dumps_json
+    from .ghm_fit import MAX_TERMS, fit_ghm, plot_fit, read_modulus_csv, toml_snippet
+
+    terms = args.terms
+    if terms != "auto":
+        try:
+            terms = int(terms)
+        except ValueError:
+            raise ConfigError("--terms", f"must be an integer from 1 to {MAX_TERMS} or auto "
+                                         f"(got {terms!r})") from None
+    if args.plot:
+        check_output_path(args.plot, "--plot", suffixes=(".png",))
+    data = read_modulus_csv(args.data)
+    fit = fit_ghm(data.frequency_hz, data.storage_pa, data.loss_pa, terms=terms,
+                  tolerance=args.tolerance, seed=args.seed)
+    if args.plot:
+        plot_fit(fit, data, args.plot, title=f"{args.data}: {fit.n_terms}-term GHM fit")
+    if args.json:
+        print(dumps_json({"data": str(args.data), "n_points": int(data.frequency_hz.size),
+                          **fit.as_dict(), "plot": str(args.plot) if args.plot else None}))
+        return 0
+    print(f"# {args.data}: {data.frequency_hz.size} points, "
+          f"{data.frequency_hz[0]:g}-{data.frequency_hz[-1]:g} Hz; paste under "
+          f"[patches.viscoelastic]")
+    print(toml_snippet(fit), end="")
+    if args.plot:
+        print(f"# wrote {args.plot}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``acld`` (exposed for the documentation test)."""
     from .config import PAPER_CONFIGS
@@ -374,6 +405,22 @@ def build_parser() -> argparse.ArgumentParser:
     table2.add_argument("--backend", choices=BACKENDS, default=None)
     table2.add_argument("--json", action="store_true")
     table2.set_defaults(run=_table2)
+
+    from .ghm_fit import DEFAULT_TOLERANCE
+
+    fit = sub.add_parser("fit-ghm", help="fit GHM terms to measured complex modulus data (CSV)")
+    fit.add_argument("data", help="CSV with frequency_hz, storage_modulus_pa and "
+                                  "loss_modulus_pa or loss_factor")
+    fit.add_argument("--terms", default="auto",
+                     help="number of GHM terms (1-6) or auto: the least within --tolerance")
+    fit.add_argument("--tolerance", type=float, default=DEFAULT_TOLERANCE,
+                     help=f"largest relative |G*| error for --terms auto "
+                          f"(default {DEFAULT_TOLERANCE:g})")
+    fit.add_argument("--seed", type=int, default=0, help="seed of the random starts")
+    fit.add_argument("--json", action="store_true", help="one JSON object on stdout")
+    fit.add_argument("--plot", help="write storage modulus and loss factor, data and fit, "
+                                    "to this PNG")
+    fit.set_defaults(run=_fit_ghm)
     return parser
 
 
