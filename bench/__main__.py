@@ -13,7 +13,7 @@ import platform
 import tempfile
 from pathlib import Path
 
-from . import core, reduction, tuning
+from . import core, fitting, reduction, tuning
 
 TARGETS = {
     "numpy_over_lambdify_loop_at_1e5": (">=", 10.0),
@@ -24,6 +24,9 @@ TARGETS = {
     "casadi_over_pso_best": ("<=", 1.001),
     "casadi_over_pso_evaluations": ("<=", 0.1),
     "reproduce_s": ("<", 120.0),
+    "fit_4_terms_60_points_s": ("<", 5.0),
+    "fit_4_terms_max_modulus_error": ("<=", 0.06),
+    "fit_4_terms_max_loss_factor_error": ("<=", 0.20),
 }
 
 
@@ -36,7 +39,8 @@ def main(argv=None) -> int:
     sections = [("kernels", core.kernel_throughput), ("assembly", core.assembly_time),
                 ("model", core.structure1_build_and_solve), ("cli", core.cli_wall_time),
                 ("reduction", reduction.reduction_times), ("lqr", reduction.lqr_times),
-                ("tuning", tuning.tuning_times), ("reproduce", tuning.reproduce_time)]
+                ("tuning", tuning.tuning_times), ("reproduce", tuning.reproduce_time),
+                ("ghm_fit", fitting.ghm_fit_times)]
     for name, fn in sections:
         print(f"== {name}", flush=True)
         figures = fn()
