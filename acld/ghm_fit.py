@@ -165,7 +165,8 @@ def toml_snippet(fit: GHMFit) -> str:
     Returns
     -------
     str
-        Two TOML lines (``repr`` of each float, so they read back bit for bit).
+        A comment with the errors, then ``g_inf = ...`` and ``ghm = [...]`` (each float
+        written by ``repr``, so it reads back bit for bit).
     """
     terms = ",\n       ".join(f"{{ alpha = {t.alpha!r}, zeta = {t.zeta!r}, omega = {t.omega!r} }}"
                               for t in fit.terms)
@@ -215,9 +216,11 @@ def read_modulus_csv(path: str | Path) -> ModulusData:
         text = path.read_bytes().decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         raise ConfigError(name, f"is not UTF-8 text (byte {exc.start})") from None
-    rows = [(number_, row) for number_, row in
-            enumerate(csv.reader(io.StringIO(text)), start=1)
-            if row and any(c.strip() for c in row) and not row[0].lstrip().startswith("#")]
+    try:
+        rows = [(line, row) for line, row in enumerate(csv.reader(io.StringIO(text)), start=1)
+                if any(c.strip() for c in row) and not row[0].lstrip().startswith("#")]
+    except csv.Error as exc:
+        raise ConfigError(name, f"is not a readable CSV file ({exc})") from None
     if not rows:
         raise ConfigError(name, "is empty (expected a header line and data)")
     header_line, header = rows[0]
@@ -231,7 +234,7 @@ def read_modulus_csv(path: str | Path) -> ModulusData:
         rule = "not both" if loss_columns else "one is required"
         raise ConfigError(name, f"line {header_line}: give a {LOSS_MODULUS_COLUMN!r} or a "
                                 f"{LOSS_FACTOR_COLUMN!r} column, {rule}")
-    for column in set(header):
+    for column in sorted(set(header)):
         if header.count(column) > 1:
             raise ConfigError(name, f"line {header_line}: column {column!r} appears twice")
     wanted = (FREQUENCY_COLUMN, STORAGE_COLUMN, loss_columns[0])
