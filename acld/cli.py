@@ -545,6 +545,57 @@ def _reproduce(args) -> int:
     return 0
 
 
+def _fit_ghm_arguments(p) -> None:
+    from .ghm_fit import DEFAULT_TOLERANCE, MAX_TERMS, fit_ghm
+
+    p.add_argument("data", help="CSV with frequency_hz, storage_modulus_pa and "
+                                "loss_modulus_pa or loss_factor (Hz, Pa)")
+    p.add_argument("--terms", default="auto",
+                   help=f"number of GHM terms (1-{MAX_TERMS}) or auto: the least within "
+                        f"--tolerance")
+    p.add_argument("--tolerance", type=float, default=DEFAULT_TOLERANCE,
+                   help="largest relative |G*| error for --terms auto (-)")
+    p.add_argument("--seed", type=int, default=_default(fit_ghm, "seed"),
+                   help="seed of the random starts (-)")
+    _json_argument(p)
+    p.add_argument("--plot", help="write storage modulus and loss factor, data and fit, to "
+                                  f"this file ({', '.join(FIGURE_SUFFIXES)})")
+
+
+def _fit_ghm(args) -> int:
+    from . import checks
+    from .figures import check_figure_path
+    from .files import dumps_json
+    from .ghm_fit import MAX_TERMS, fit_ghm, plot_fit, read_modulus_csv, toml_snippet
+
+    terms = args.terms
+    if terms != "auto":
+        try:
+            terms = int(terms)
+        except ValueError:
+            raise ConfigError("--terms", f"must be an integer from 1 to {MAX_TERMS} or auto "
+                                         f"(got {terms!r})") from None
+    checks.number("--tolerance", args.tolerance, positive=True)
+    if args.plot is not None:
+        check_figure_path(args.plot, "--plot")
+    data = read_modulus_csv(args.data)
+    fit = fit_ghm(data.frequency_hz, data.storage_pa, data.loss_pa, terms=terms,
+                  tolerance=args.tolerance, seed=args.seed)
+    if args.plot is not None:
+        plot_fit(fit, data, args.plot, title=f"{args.data}: {fit.n_terms}-term GHM fit")
+    if args.json:
+        print(dumps_json({"data": str(args.data), "n_points": int(data.frequency_hz.size),
+                          **fit.as_dict(), "plot": args.plot}))
+        return 0
+    print(f"# {args.data}: {data.frequency_hz.size} points, "
+          f"{data.frequency_hz[0]:g}-{data.frequency_hz[-1]:g} Hz; paste under "
+          f"[patches.viscoelastic]")
+    print(toml_snippet(fit), end="")
+    if args.plot is not None:
+        print(f"# wrote {args.plot}")
+    return 0
+
+
 #: The commands: name -> (one-line help, function adding its arguments, function running it).
 COMMANDS = {
     "modes": ("natural frequencies and damping ratios", _modes_arguments, _modes),
@@ -554,6 +605,8 @@ COMMANDS = {
     "reproduce": ("the paper's section 5: report, results, figures", _reproduce_arguments,
                   _reproduce),
     "table2": ("the paper's Table 2 against this model", _table2_arguments, _table2),
+    "fit-ghm": ("fit GHM terms to measured complex modulus data (CSV)", _fit_ghm_arguments,
+                _fit_ghm),
 }
 
 

@@ -39,7 +39,8 @@ def check_figure_path(path: str | Path, option: str = "figure") -> Path:
     return check_output_path(path, option, suffixes=tuple(FIGURE_FORMATS))
 
 
-def _pyplot():
+def pyplot():
+    """``matplotlib.pyplot`` on the Agg backend, imported on first use."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -67,7 +68,7 @@ def save_figure(fig, path: str | Path) -> Path:
         fmt = FIGURE_FORMATS[path.suffix.lower()]
         return write_atomic(path, lambda f: fig.savefig(f, format=fmt, dpi=110))
     finally:
-        _pyplot().close(fig)
+        pyplot().close(fig)
 
 
 def bode_phase_deg(frf: np.ndarray) -> np.ndarray:
@@ -110,7 +111,7 @@ def plot_bode(frequencies_hz: np.ndarray, curves: dict[str, np.ndarray], title: 
         Marked with dotted lines.
     """
     check_figure_path(path)
-    fig, (ax_m, ax_p) = _pyplot().subplots(2, 1, sharex=True, figsize=(7.5, 6.0))
+    fig, (ax_m, ax_p) = pyplot().subplots(2, 1, sharex=True, figsize=(7.5, 6.0))
     styles = ["-", "--", ":", "-."]
     for i, (label, g) in enumerate(curves.items()):
         ax_m.loglog(frequencies_hz, np.abs(g), styles[i % 4], label=label, lw=1.4)
@@ -142,7 +143,7 @@ def plot_time(curves: dict[str, tuple[np.ndarray, np.ndarray]], ylabel: str, tit
         Written atomically, format from the ending (``.png``, ``.pdf``, ``.svg``).
     """
     check_figure_path(path)
-    fig, ax = _pyplot().subplots(figsize=(7.5, 3.8))
+    fig, ax = pyplot().subplots(figsize=(7.5, 3.8))
     for label, (t, y) in curves.items():
         ax.plot(t, y, lw=1.0, label=label)
     ax.set_xlabel("time (s)")
@@ -168,7 +169,7 @@ def plot_spectrum(curves: dict[str, tuple[np.ndarray, np.ndarray]], title: str,
         Upper end of the frequency axis (Hz).
     """
     check_figure_path(path)
-    fig, ax = _pyplot().subplots(figsize=(7.5, 3.8))
+    fig, ax = pyplot().subplots(figsize=(7.5, 3.8))
     for label, (f, a) in curves.items():
         keep = f <= f_max
         ax.plot(f[keep], a[keep], lw=1.0, label=label)
@@ -192,7 +193,7 @@ def plot_histories(curves: dict[str, np.ndarray], title: str, path: str | Path) 
     path : str or pathlib.Path
     """
     check_figure_path(path)
-    fig, ax = _pyplot().subplots(figsize=(7.0, 3.8))
+    fig, ax = pyplot().subplots(figsize=(7.0, 3.8))
     for label, values in curves.items():
         x, y = values
         ax.plot(x, y, lw=1.2, label=label, marker=".", ms=3)
