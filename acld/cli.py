@@ -148,8 +148,9 @@ def _lqr(args) -> int:
     from .simulate import free_vibration, settling_time
 
     name, config = _load(args)
-    model = reduce_model(config, n_modes=args.modes, tol=args.tol,
-                         max_iterations=args.max_iterations, backend=args.backend).reduced
+    red = reduce_model(config, n_modes=args.modes, tol=args.tol,
+                       max_iterations=args.max_iterations, backend=args.backend)
+    model = red.reduced
     require_controllable(model)
     n = model.a.shape[0]
     q = _weights(args.q, n)
@@ -169,6 +170,7 @@ def _lqr(args) -> int:
         "rms_voltage_v": float(np.sqrt(np.mean(closed.voltage_v ** 2))),
         "control_energy_v2s": float(np.sum(closed.voltage_v ** 2) * dt),
         "tip_load_n": 1.0, "duration_s": args.duration,
+        **_full_loop_entries(red, k),
     }
     if args.json:
         print(json.dumps(result))
@@ -200,6 +202,93 @@ def _weights(text: str, n: int):
     if len(values) != n:
         raise ModelError(f"--q: needs 1 or {n} values, got {len(values)}")
     return np.array(values)
+
+
+def _full_loop_entries(red, gain) -> dict:
+    """``lqr --json`` keys of the state feedback closed on the reduction's source model;
+    warns on stderr when that loop is unstable."""
+    from .closedloop import check_state_feedback
+
+    check = check_state_feedback(red, gain)
+    _warn_unstable(check)
+    return {"full_model_closed_loop_poles": check.poles.tolist(),
+            "full_model_stable": check.stable,
+            "full_model_max_real_part": check.max_real_part,
+            "full_model_summary": check.summary}
+
+
+def _warn_unstable(check) -> None:
+    if not check.stable:
+        print(f"acld: warning: {check.summary}", file=sys.stderr)
+
+
+def _lqg(args) -> int:
+    from .checks import integer, number
+    from .files import check_output_path, dumps_json
+
+    output = check_output_path(args.output, "--output", (".npz",))
+    n_modes = integer("--modes", args.modes, minimum=1)
+    q = _weights(args.q, 2 * n_modes)
+    r = number("--r", args.r, positive=True)
+    sensor_noise = (None if args.sensor_noise is None
+                    else number("--sensor-noise", args.sensor_noise, positive=True))
+    process_noise = number("--process-noise", args.process_noise, positive=True)
+    name, config = _load(args)
+
+    from . import reduce_model
+    from .closedloop import check_output_feedback
+    from .control import closed_loop_modes
+    from .controllability import require_controllable
+    from .lqg import design_lqg, lqg_margins, save_controller
+
+    red = reduce_model(config, n_modes=n_modes, tol=args.tol,
+                       max_iterations=args.max_iterations, backend=args.backend)
+    model = red.reduced
+    require_controllable(model)
+    ctrl = design_lqg(model, q, r, sensor=args.sensor, sensor_noise=sensor_noise,
+                      process_noise=process_noise, method=args.method)
+    margins = lqg_margins(model, ctrl) if model.n_voltages == 1 else None
+    check = check_output_feedback(red, ctrl)
+    save_controller(ctrl, output)
+    freq, zeta = closed_loop_modes(ctrl.closed_loop_eigenvalues)
+    result = {
+        "config": name, "output": str(output), "sensor": ctrl.sensor,
+        "sensor_noise": ctrl.sensor_noise, "process_noise_n": ctrl.process_noise,
+        "q": q.tolist(), "r": r, "method": args.method, "n_controller_states": ctrl.n_states,
+        "margins": margins.as_dict() if margins is not None else None,
+        "margins_note": None if margins is not None else
+        f"margins at the plant input need one voltage; the model has {model.n_voltages}",
+        "closed_loop_frequencies_hz": freq.tolist(),
+        "closed_loop_damping_ratios": zeta.tolist(),
+        "open_loop_damping_ratios": model.damping_ratios.tolist(),
+        "reduced_model_stable": check.reduced_stable,
+        "stable": check.stable, "full_model_stable": check.stable,
+        "spillover_unstable": check.spillover_unstable,
+        "full_model_max_real_part": check.max_real_part,
+        "full_model_closed_loop_poles": check.poles.tolist(),
+        "full_model_pole_cutoff_rad_s": check.cutoff_rad_s,
+        "full_model_summary": check.summary,
+    }
+    _warn_unstable(check)
+    if args.json:
+        print(dumps_json(result))
+        return 0
+    print(f"{name}: LQG on the {model.n_modes}-mode model, sensor {ctrl.sensor} (noise "
+          f"{ctrl.sensor_noise:g}/sqrt(Hz)), process noise {ctrl.process_noise:g} N/sqrt(Hz), "
+          f"R = {r:g}")
+    for i, (f, z) in enumerate(zip(freq, zeta), 1):
+        print(f"  closed-loop mode {i}: {f:10.3f} Hz  damping {100 * z:7.4f}%")
+    if margins is not None:
+        import numpy as np
+
+        m = margins.as_dict()
+        fmt = lambda v, unit: "infinite" if v is None or not np.isfinite(v) else f"{v:.3g}{unit}"  # noqa: E731
+        print(f"margins at the plant input: gain x{fmt(m['gain_margin_up'], '')} up, "
+              f"x{fmt(m['gain_margin_down'], '')} down, phase "
+              f"{fmt(m['phase_margin_deg'], ' deg')}")
+    print(check.summary)
+    print(f"wrote {output}")
+    return 0
 
 
 def _table2(args) -> int:
@@ -341,6 +430,26 @@ def build_parser() -> argparse.ArgumentParser:
     lqr.add_argument("--json", action="store_true")
     reduction_args(lqr)
     lqr.set_defaults(run=_lqr)
+
+    lqg = sub.add_parser("lqg", help="output feedback (Kalman filter + LQR), checked on the "
+                                     "full GHM model; writes the controller (.npz)")
+    model_args(lqg)
+    lqg.add_argument("--sensor", choices=("tip_displacement", "tip_velocity"), required=True,
+                     help="the measured output (m or m/s)")
+    lqg.add_argument("--sensor-noise", type=float, default=None,
+                     help="sensor noise, two-sided spectral density in m/sqrt(Hz) or "
+                          "(m/s)/sqrt(Hz) (default 1e-6 or 2e-4)")
+    lqg.add_argument("--process-noise", type=float, default=1e-3,
+                     help="tip force noise, two-sided spectral density in N/sqrt(Hz) "
+                          "(default 1e-3)")
+    lqg.add_argument("--modes", type=int, default=4)
+    lqg.add_argument("--q", default="1", help="Q diagonal: one value or one per state")
+    lqg.add_argument("--r", type=float, default=0.01, help="R (voltage in units of 100 V)")
+    lqg.add_argument("--method", choices=("scipy", "casadi"), default="scipy")
+    lqg.add_argument("--output", required=True, help="write the controller to this .npz")
+    lqg.add_argument("--json", action="store_true")
+    reduction_args(lqg)
+    lqg.set_defaults(run=_lqg)
 
     from .objectives import INITIAL_CONDITIONS, OBJECTIVES
     from .tune import METHODS

@@ -119,7 +119,7 @@ def _stability(eigenvalues) -> tuple[bool, float, int]:
     band = MARGINAL_TOLERANCE * np.abs(lam)
     unstable = np.count_nonzero(lam.real > band)
     marginal = np.count_nonzero(np.abs(lam.real) <= band)
-    return unstable == 0, float(lam.real.max()), int(marginal)
+    return bool(unstable == 0), float(lam.real.max()), int(marginal)
 
 
 @dataclass(frozen=True)
@@ -137,6 +137,8 @@ class FullLoopCheck:
         ``MARGINAL_TOLERANCE |lambda|``.
     max_real_part : float
         Largest real part of the closed-loop poles (1/s).
+    worst_pole : tuple of float
+        ``(re, im)`` of that pole (rad/s, ``im >= 0``).
     poles : numpy.ndarray, shape (k, 2)
         ``[re, im]`` (rad/s, ``im >= 0``); see :func:`pole_pairs`.
     cutoff_rad_s : float
@@ -159,6 +161,7 @@ class FullLoopCheck:
     n_states: int
     stable: bool
     max_real_part: float
+    worst_pole: tuple
     poles: np.ndarray
     cutoff_rad_s: float
     n_marginal: int
@@ -170,9 +173,8 @@ class FullLoopCheck:
     @property
     def summary(self) -> str:
         """One line: stable or not, the largest real part, and which pole it is."""
-        worst = self.poles[np.argmax(self.poles[:, 0])] if self.poles.size else None
-        where = (f" (pole {worst[0]:.4g} + {worst[1]:.4g}i rad/s, "
-                 f"{np.hypot(*worst) / (2 * np.pi):.5g} Hz)" if worst is not None else "")
+        re, im = self.worst_pole
+        where = f" (pole {re:.4g} + {im:.4g}i rad/s, {np.hypot(re, im) / (2 * np.pi):.5g} Hz)"
         if self.spillover_unstable:
             verdict = "UNSTABLE by spillover (stable on the reduced model)"
         elif self.stable:
@@ -188,7 +190,8 @@ class FullLoopCheck:
     def as_dict(self) -> dict:
         """Plain values for JSON (poles as lists of ``[re, im]``)."""
         return {"plant": self.plant, "n_states": self.n_states, "stable": self.stable,
-                "max_real_part": self.max_real_part, "poles": self.poles.tolist(),
+                "max_real_part": self.max_real_part,
+                "worst_pole": list(self.worst_pole), "poles": self.poles.tolist(),
                 "cutoff_rad_s": self.cutoff_rad_s, "n_marginal": self.n_marginal,
                 "reduced_stable": self.reduced_stable,
                 "reduced_max_real_part": self.reduced_max_real_part,
@@ -204,13 +207,15 @@ def _check(plant: str, full_loop: np.ndarray, reduced_loop: np.ndarray, reduced,
     lam = np.linalg.eigvals(full_loop)
     lam_r = np.linalg.eigvals(reduced_loop)
     stable, largest, marginal = _stability(lam)
+    worst = lam[np.argmax(lam.real)]
     reduced_stable, reduced_largest, _ = _stability(lam_r)
     return FullLoopCheck(plant=plant, n_states=full_loop.shape[0], stable=stable,
-                         max_real_part=largest, poles=pole_pairs(lam, cutoff),
+                         max_real_part=largest,
+                         worst_pole=(float(worst.real), float(abs(worst.imag))), poles=pole_pairs(lam, cutoff),
                          cutoff_rad_s=cutoff, n_marginal=marginal, reduced_stable=reduced_stable,
                          reduced_max_real_part=reduced_largest,
                          reduced_poles=pole_pairs(lam_r, np.inf),
-                         spillover_unstable=reduced_stable and not stable)
+                         spillover_unstable=bool(reduced_stable and not stable))
 
 
 def _gain(gain, n_voltages: int, n_states: int) -> np.ndarray:
