@@ -13,7 +13,7 @@ import platform
 import tempfile
 from pathlib import Path
 
-from . import core, reduction, tuning
+from . import core, lqg, reduction, tuning
 
 TARGETS = {
     "numpy_over_lambdify_loop_at_1e5": (">=", 10.0),
@@ -24,6 +24,7 @@ TARGETS = {
     "casadi_over_pso_best": ("<=", 1.001),
     "casadi_over_pso_evaluations": ("<=", 0.1),
     "reproduce_s": ("<", 120.0),
+    "lqg_design_and_full_check_s": ("<", 0.5),
 }
 
 
@@ -36,6 +37,7 @@ def main(argv=None) -> int:
     sections = [("kernels", core.kernel_throughput), ("assembly", core.assembly_time),
                 ("model", core.structure1_build_and_solve), ("cli", core.cli_wall_time),
                 ("reduction", reduction.reduction_times), ("lqr", reduction.lqr_times),
+                ("lqg", lqg.lqg_times),
                 ("tuning", tuning.tuning_times), ("reproduce", tuning.reproduce_time)]
     for name, fn in sections:
         print(f"== {name}", flush=True)

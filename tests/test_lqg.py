@@ -234,3 +234,14 @@ def test_cli_lqg_checks_the_output_path_first(capsys, tmp_path):
                  "--output", str(tmp_path / "missing" / "c.npz"), "--sensor-noise", "-1"])
     err = capsys.readouterr().err
     assert code == 2 and "--output: folder" in err and "does not exist" in err
+
+
+def test_cli_lqr_json_has_the_full_model_poles(capsys):
+    assert main(["lqr", "--paper", "structure1", "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    poles = np.array(result["full_model_closed_loop_poles"])
+    assert poles.shape[1] == 2 and np.all(poles[:, 1] >= 0)
+    assert result["full_model_stable"] is True
+    # The reduced loop's first mode (closed_loop_frequencies_hz) is among the full poles.
+    f1 = result["closed_loop_frequencies_hz"][0]
+    assert np.min(np.abs(np.hypot(poles[:, 0], poles[:, 1]) / (2 * np.pi) - f1)) <= 1e-6 * f1
