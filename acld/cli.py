@@ -223,6 +223,8 @@ def _warn_unstable(check) -> None:
 
 
 def _lqg(args) -> int:
+    import numpy as np
+
     from .checks import integer, number
     from .files import check_output_path, dumps_json
 
@@ -279,8 +281,6 @@ def _lqg(args) -> int:
     for i, (f, z) in enumerate(zip(freq, zeta), 1):
         print(f"  closed-loop mode {i}: {f:10.3f} Hz  damping {100 * z:7.4f}%")
     if margins is not None:
-        import numpy as np
-
         m = margins.as_dict()
         fmt = lambda v, unit: "infinite" if v is None or not np.isfinite(v) else f"{v:.3g}{unit}"  # noqa: E731
         print(f"margins at the plant input: gain x{fmt(m['gain_margin_up'], '')} up, "

@@ -236,7 +236,9 @@ def design_lqg(reduced: ReducedModel, q, r, sensor: str = "tip_displacement",
     q_matrix = np.diag(np.asarray(q, dtype=float)) if np.ndim(q) == 1 else \
         np.asarray(q, dtype=float).reshape(n, n)
     m = reduced.n_voltages
-    r_matrix = np.eye(m) * float(r) if np.ndim(r) == 0 else np.asarray(r, float).reshape(m, m)
+    r_matrix = (np.eye(m) * float(r) if np.ndim(r) == 0 else
+                np.diag(np.asarray(r, dtype=float)) if np.ndim(r) == 1 else
+                np.asarray(r, dtype=float).reshape(m, m))
     return LQGController(
         a=ac, b=gain, c=cc, d=dc, sensor=sensor, sensor_noise=sensor_noise,
         process_noise=process_noise, q=q_matrix, r=r_matrix, regulator_gain=k,

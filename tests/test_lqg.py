@@ -82,6 +82,24 @@ def test_two_patch_lqg_gains_and_separation():
         lqg_margins(model, ctrl)
 
 
+def test_separation_with_feedthrough():
+    # A static correction puts the truncated modes' DC gain in D (voltage -> tip), which
+    # the estimator must subtract; the closed loop's poles are still the regulator's and
+    # the estimator's (separation principle), the latter from SciPy's CARE written here.
+    s1 = acld.paper_config("structure1")
+    cfg = dataclasses.replace(s1, elements=16,
+                              patches=(dataclasses.replace(s1.patches[0], start=0.0),))
+    model = acld.reduce_model(cfg, n_modes=3, correction="static", tol=1e-3).reduced
+    assert model.d[0, 0] != 0
+    ctrl = design_lqg(model, np.ones(6), 0.1, sensor_noise=1e-5, process_noise=1e-2)
+    _, _, e_reg = design_lqr(model, np.ones(6), 0.1)
+    c, g = model.c[:1], model.disturbance_input()[:, None]
+    p = sla.solve_continuous_are(model.a.T, c.T, g @ g.T * 1e-4, np.array([[1e-10]]))
+    expected = np.concatenate([e_reg, np.linalg.eigvals(model.a - p @ c.T @ c / 1e-10)])
+    for z in expected:
+        assert np.min(np.abs(ctrl.closed_loop_eigenvalues - z)) <= 1e-11 * abs(z)  # 7e-13
+
+
 def test_hand_built_loop_margins():
     # L(s) = 2 / (s + 1)^3: phase -180 deg at w = sqrt(3) where |L| = 2/8, so the gain
     # margin is 4; |L| = 1 at w_c = sqrt(2^(2/3) - 1), phase margin 180 - 3 atan(w_c) deg.
