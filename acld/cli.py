@@ -241,7 +241,7 @@ def _lqg(args) -> int:
     from .closedloop import check_output_feedback
     from .control import closed_loop_modes
     from .controllability import require_controllable
-    from .lqg import design_lqg, lqg_margins, save_controller
+    from .lqg import SENSOR_NOISE_UNITS, design_lqg, lqg_margins, save_controller
 
     red = reduce_model(config, n_modes=n_modes, tol=args.tol,
                        max_iterations=args.max_iterations, backend=args.backend)
@@ -264,6 +264,7 @@ def _lqg(args) -> int:
         "closed_loop_damping_ratios": zeta.tolist(),
         "open_loop_damping_ratios": model.damping_ratios.tolist(),
         "reduced_model_stable": check.reduced_stable,
+        "reduced_closed_loop_poles": check.reduced_poles.tolist(),
         "stable": check.stable, "full_model_stable": check.stable,
         "spillover_unstable": check.spillover_unstable,
         "full_model_max_real_part": check.max_real_part,
@@ -276,16 +277,17 @@ def _lqg(args) -> int:
         print(dumps_json(result))
         return 0
     print(f"{name}: LQG on the {model.n_modes}-mode model, sensor {ctrl.sensor} (noise "
-          f"{ctrl.sensor_noise:g}/sqrt(Hz)), process noise {ctrl.process_noise:g} N/sqrt(Hz), "
+          f"{ctrl.sensor_noise:g} {SENSOR_NOISE_UNITS[ctrl.sensor]}), process noise {ctrl.process_noise:g} N/sqrt(Hz), "
           f"R = {r:g}")
     for i, (f, z) in enumerate(zip(freq, zeta), 1):
         print(f"  closed-loop mode {i}: {f:10.3f} Hz  damping {100 * z:7.4f}%")
     if margins is not None:
-        m = margins.as_dict()
-        fmt = lambda v, unit: "infinite" if v is None or not np.isfinite(v) else f"{v:.3g}{unit}"  # noqa: E731
-        print(f"margins at the plant input: gain x{fmt(m['gain_margin_up'], '')} up, "
-              f"x{fmt(m['gain_margin_down'], '')} down, phase "
-              f"{fmt(m['phase_margin_deg'], ' deg')}")
+        def shown(value, unit=""):
+            return "infinite" if not np.isfinite(value) else f"{value:.3g}{unit}"
+
+        print(f"margins at the plant input: gain x{shown(margins.gain_margin_up)} up, "
+              f"x{shown(margins.gain_margin_down)} down, phase "
+              f"{shown(margins.phase_margin_deg, ' deg')}")
     print(check.summary)
     print(f"wrote {output}")
     return 0

@@ -50,6 +50,8 @@ from .statespace import frequency_response
 
 #: Measured output -> row of the models' ``C``.
 SENSORS = {"tip_displacement": TIP_DISPLACEMENT, "tip_velocity": TIP_VELOCITY}
+#: Units of ``sensor_noise`` per sensor (two-sided spectral density).
+SENSOR_NOISE_UNITS = {"tip_displacement": "m/sqrt(Hz)", "tip_velocity": "(m/s)/sqrt(Hz)"}
 #: Default sensor noise (two-sided spectral density, SI units of the output per sqrt(Hz)):
 #: 1 um/sqrt(Hz) is 0.1 mm RMS over a 5 kHz band, a low-cost laser triangulation sensor;
 #: the velocity default is the same sensor grade at 200 rad/s (about structure 1's first
@@ -471,8 +473,7 @@ def save_controller(controller: LQGController, path: str | Path) -> Path:
         "format": FORMAT, "format_version": FORMAT_VERSION,
         "equations": "xc' = A xc + B y, v = C xc + D y",
         "sensor": controller.sensor, "sensor_noise": controller.sensor_noise,
-        "sensor_noise_units": ("m/sqrt(Hz)" if controller.sensor == "tip_displacement"
-                               else "(m/s)/sqrt(Hz)") + ", two-sided spectral density",
+        "sensor_noise_units": SENSOR_NOISE_UNITS[controller.sensor] + ", two-sided",
         "process_noise": controller.process_noise,
         "process_noise_units": "N/sqrt(Hz) at the disturbance input, two-sided",
         "q": controller.q.tolist(), "r": controller.r.tolist(),
