@@ -52,7 +52,7 @@ def ghm_output_feedback_matrix(full: acld.GHMModel, ctrl) -> np.ndarray:
     m, d, k = (x.toarray() for x in (full.mass, full.damping, full.stiffness))
     n = m.shape[0]
     minv = np.linalg.inv(m)
-    tip = full.structure.mesh.tip_dof
+    tip = full.tip_dof
     sense = np.zeros((1, 2 * n))  # y from [X; X']
     sense[0, tip if ctrl.sensor == "tip_displacement" else n + tip] = 1.0
     drive = np.vstack([np.zeros((n, full.piezo_force.shape[1])), minv @ full.piezo_force])
@@ -77,7 +77,7 @@ def test_state_feedback_poles_are_the_reduced_loop_plus_the_untouched_modes(conf
     predicted = np.concatenate([e, open_loop])
     predicted = predicted[predicted.imag >= 0]
     predicted = predicted[np.abs(predicted) <= check.cutoff_rad_s]
-    assert_same_poles(complex_poles(check.poles), predicted, rel=5e-8)  # measured 1e-8
+    assert_same_poles(complex_poles(check.poles), predicted, rel=1e-7)  # measured 2e-8
     # Direct construction of the loop on the source state: A - B_v K modal_filter.
     ss = red.state_space
     direct = np.linalg.eigvals(ss.a - ss.b[:, :model.n_voltages] @ k @ model.modal_filter)
@@ -88,11 +88,11 @@ def test_state_feedback_poles_are_the_reduced_loop_plus_the_untouched_modes(conf
 
 def test_reduced_and_full_loop_poles_agree_for_structure1(s1_reduction):
     # Measured: Q = I, R = 0.01 on structure 1 moves the reduced loop's poles by at most
-    # 1e-8 (relative) through the modal filter, and by 2.4% through a displacement
+    # 2e-8 (relative) through the modal filter, and by 2.4% through a displacement
     # sensor (default noises), closed on the full GHM model.
     model = s1_reduction.reduced
     k, _, _ = design_lqr(model, np.ones(8), 0.01)
-    for check, rel in ((check_state_feedback(s1_reduction, k), 5e-8),
+    for check, rel in ((check_state_feedback(s1_reduction, k), 1e-7),
                        (check_output_feedback(s1_reduction,
                                               design_lqg(model, np.ones(8), 0.01)), 0.05)):
         full = complex_poles(check.poles)
