@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import ModelError, NumericalError
+from .modal import oscillatory_indices
 
 #: Poles reported up to this multiple of the highest retained ``|lambda|``.
 CUTOFF_FACTOR = 2.0
@@ -186,6 +187,26 @@ class FullLoopCheck:
                     f"the eigenvalue accuracy" if self.n_marginal else "")
         return (f"loop closed on the {self.plant} ({self.n_states} states): {verdict}, "
                 f"largest real part {self.max_real_part:.4g} 1/s{where}{marginal}")
+
+    def reduced_vs_full(self) -> dict:
+        """Each oscillatory pole of the reduced loop beside the nearest full-loop pole.
+
+        Returns
+        -------
+        dict
+            ``reduced_frequency_hz``, ``reduced_damping_ratio``, ``full_frequency_hz``,
+            ``full_damping_ratio`` (arrays, ascending reduced frequency; ``|lambda| / 2 pi``
+            and ``-re / |lambda|``).
+        """
+        reduced = self.reduced_poles[:, 0] + 1j * self.reduced_poles[:, 1]
+        reduced = reduced[oscillatory_indices(reduced)]
+        full = self.poles[:, 0] + 1j * self.poles[:, 1]
+        nearest = full[[int(np.argmin(np.abs(full - z))) for z in reduced]] if full.size \
+            else np.full(reduced.shape, np.nan)
+        return {"reduced_frequency_hz": np.abs(reduced) / (2 * np.pi),
+                "reduced_damping_ratio": -reduced.real / np.abs(reduced),
+                "full_frequency_hz": np.abs(nearest) / (2 * np.pi),
+                "full_damping_ratio": -nearest.real / np.abs(nearest)}
 
     def as_dict(self) -> dict:
         """Plain values for JSON (poles as lists of ``[re, im]``)."""
