@@ -8,8 +8,10 @@ state feedback (:func:`check_state_feedback`)
     ``v = -K x_r`` with ``x_r = modal_filter @ Y``: the reduced model's modal filter
     (its left eigenvectors, ``ReducedModel.modal_filter``) applied to the first-order state
     ``Y = [X'; X]`` of ``Reduction.state_space``, the model it was truncated from. A modal
-    filter built from the plant's own left eigenvectors observes no truncated mode, so
-    this loop can only move the truncated modes through control spillover.
+    filter built from the plant's own left eigenvectors observes no truncated mode, so the
+    loop is block triangular in modal coordinates: its poles are the reduced loop's plus
+    the truncated modes unchanged (control spillover excites them but cannot move them).
+    The check confirms this and shows which model the filter belongs to.
 output feedback (:func:`check_output_feedback`)
     An :class:`~acld.lqg.LQGController` driven by the full GHM model's tip output (the
     sensor), its voltages driving the full model: both observation and control spillover.
