@@ -265,3 +265,19 @@ def test_cli_lqr_json_has_the_full_model_poles(capsys):
     # The reduced loop's first mode (closed_loop_frequencies_hz) is among the full poles.
     f1 = result["closed_loop_frequencies_hz"][0]
     assert np.min(np.abs(np.hypot(poles[:, 0], poles[:, 1]) / (2 * np.pi) - f1)) <= 1e-6 * f1
+
+
+def test_cli_lqg_two_patches_has_no_margins_but_checks_the_loop(capsys, tmp_path):
+    from importlib import resources
+
+    text = resources.files("acld.data").joinpath("structure1.toml").read_text()
+    second = text[text.index("[[patches]]"):].replace("start = 0.0654", "start = 0.1962")
+    config = tmp_path / "two.toml"
+    config.write_text(text + "\n" + second)
+    out = tmp_path / "c.npz"
+    assert main(["lqg", str(config), "--sensor", "tip_displacement", "--output", str(out),
+                 "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["margins"] is None and "one voltage" in result["margins_note"]
+    assert len(result["full_model_closed_loop_poles"]) > 0
+    assert load_controller(out).c.shape == (2, 8)  # two voltages out
