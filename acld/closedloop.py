@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import ModelError, NumericalError
-from .modal import oscillatory_indices
+from .modal import MAX_DENSE_STATES, oscillatory_indices
 
 #: Poles reported up to this multiple of the highest retained ``|lambda|``.
 CUTOFF_FACTOR = 2.0
@@ -226,6 +226,9 @@ def _check(plant: str, full_loop: np.ndarray, reduced_loop: np.ndarray, reduced,
            cutoff_factor: float) -> FullLoopCheck:
     if not cutoff_factor >= 1:
         raise ModelError(f"cutoff_factor: must be >= 1 (got {cutoff_factor!r})")
+    if full_loop.shape[0] > MAX_DENSE_STATES:
+        raise ModelError(f"closed loop: {full_loop.shape[0]} states exceed the dense "
+                         f"eigenvalue limit of {MAX_DENSE_STATES} (acld.modal)")
     cutoff = cutoff_factor * float(np.abs(reduced.eigenvalues).max())
     lam = np.linalg.eigvals(full_loop)
     lam_r = np.linalg.eigvals(reduced_loop)
