@@ -433,17 +433,20 @@ def build_parser() -> argparse.ArgumentParser:
     reduction_args(lqr)
     lqr.set_defaults(run=_lqr)
 
+    from .lqg import DEFAULT_PROCESS_NOISE, DEFAULT_SENSOR_NOISE, SENSORS
+
     lqg = sub.add_parser("lqg", help="output feedback (Kalman filter + LQR), checked on the "
                                      "full GHM model; writes the controller (.npz)")
     model_args(lqg)
-    lqg.add_argument("--sensor", choices=("tip_displacement", "tip_velocity"), required=True,
+    lqg.add_argument("--sensor", choices=tuple(SENSORS), required=True,
                      help="the measured output (m or m/s)")
     lqg.add_argument("--sensor-noise", type=float, default=None,
                      help="sensor noise, two-sided spectral density in m/sqrt(Hz) or "
-                          "(m/s)/sqrt(Hz) (default 1e-6 or 2e-4)")
-    lqg.add_argument("--process-noise", type=float, default=1e-3,
+                          "(m/s)/sqrt(Hz) (default %s)" % ", ".join(
+                              f"{v:g} for {k}" for k, v in DEFAULT_SENSOR_NOISE.items()))
+    lqg.add_argument("--process-noise", type=float, default=DEFAULT_PROCESS_NOISE,
                      help="tip force noise, two-sided spectral density in N/sqrt(Hz) "
-                          "(default 1e-3)")
+                          f"(default {DEFAULT_PROCESS_NOISE:g})")
     lqg.add_argument("--modes", type=int, default=4)
     lqg.add_argument("--q", default="1", help="Q diagonal: one value or one per state")
     lqg.add_argument("--r", type=float, default=0.01, help="R (voltage in units of 100 V)")

@@ -38,7 +38,6 @@ from pathlib import Path
 
 import numpy as np
 import scipy.linalg as sla
-from scipy.optimize import brentq
 
 from .checks import number, one_of
 from .closedloop import feedback_matrix
@@ -351,6 +350,8 @@ def stability_margins(a, b, c, d, grid_points: int = MARGIN_GRID_POINTS) -> Marg
     ModelError
         If the loop is not SISO.
     """
+    from scipy.optimize import brentq  # here: the CLI's start-up should not pay for it
+
     a, b, c, d = (np.atleast_2d(np.asarray(x, dtype=float)) for x in (a, b, c, d))
     if b.shape[1] != 1 or c.shape[0] != 1:
         raise ModelError(f"margins: need a single-input single-output loop (one voltage), "
