@@ -129,7 +129,7 @@ def test_spillover_destabilising_design_is_reported(tmp_path):
     loaded = load_controller(save_controller(ctrl, tmp_path / "c.npz"))
     lam = np.linalg.eigvals(ghm_output_feedback_matrix(red.full, loaded))
     assert lam.real.max() > 1.0
-    assert check.max_real_part == pytest.approx(lam.real.max(), rel=1e-7)  # measured 2e-9
+    assert check.max_real_part == pytest.approx(lam.real.max(), rel=1e-8)  # measured <= 2e-9
     worst = lam[np.argmax(lam.real)]
     assert abs(worst.imag) == pytest.approx(check.worst_pole[1], rel=1e-9)
     assert abs(worst) > 2 * np.abs(red.reduced.eigenvalues).max()  # a truncated mode
