@@ -38,7 +38,7 @@ EXIT_TERMINATED = 128 + signal.SIGTERM
 
 #: What each command's ``--output`` names: a file with one of these endings, or a
 #: ``"folder"``; a command not listed writes a file of any name.
-OUTPUT_KINDS = {"reduce": MODEL_SUFFIXES, "reproduce": "folder"}
+OUTPUT_KINDS = {"reduce": MODEL_SUFFIXES, "reproduce": "folder", "lqg": (".npz",)}
 #: Simulated time of ``acld lqr`` (s). A settling time longer than this prints as ``inf``
 #: (JSON ``null``): the paper's open loops (damping about 0.5%) need about 5 s.
 LQR_DURATION_S = 2.0
@@ -343,9 +343,10 @@ def _lqr(args) -> int:
     from .simulate import free_vibration, settling_time
 
     name, config = _load(args)
-    model = reduce_model(config, n_modes=args.modes, method=args.reduction, tol=args.tol,
-                         max_iterations=args.max_iterations,
-                         keep_internal=args.keep_internal_modes, backend=args.backend).reduced
+    red = reduce_model(config, n_modes=args.modes, method=args.reduction, tol=args.tol,
+                       max_iterations=args.max_iterations,
+                       keep_internal=args.keep_internal_modes, backend=args.backend)
+    model = red.reduced
     require_controllable(model)
     n = model.a.shape[0]
     q = _weights(args.q, n)
@@ -365,6 +366,7 @@ def _lqr(args) -> int:
         "rms_voltage_v": float(np.sqrt(np.mean(closed.voltage_v ** 2))),
         "control_energy_v2s": float(np.sum(closed.voltage_v ** 2) * dt),
         "tip_load_n": _default(free_vibration, "tip_force_n"), "duration_s": args.duration,
+        **_full_loop_entries(red, k),
     }
     if args.json:
         _print_json(result)
@@ -402,6 +404,121 @@ def _weights(text: str, n: int):
     if len(values) != n:
         raise ModelError(f"--q: needs 1 or {n} values, got {len(values)}")
     return np.array(values)
+
+
+def _lqg_arguments(p) -> None:
+    from .control import METHODS, design_lqr
+    from .lqg import DEFAULT_PROCESS_NOISE, DEFAULT_SENSOR_NOISE, SENSORS
+
+    _model_arguments(p)
+    _modes_argument(p, "retained modes")
+    p.add_argument("--sensor", choices=tuple(SENSORS), required=True,
+                   help="the measured output (m or m/s)")
+    p.add_argument("--sensor-noise", type=float, default=None,
+                   help="sensor noise, two-sided spectral density in m/sqrt(Hz) or "
+                        "(m/s)/sqrt(Hz) (default %s)" % ", ".join(
+                            f"{v:g} for {k}" for k, v in DEFAULT_SENSOR_NOISE.items()))
+    p.add_argument("--process-noise", type=float, default=DEFAULT_PROCESS_NOISE,
+                   help="tip force noise, two-sided spectral density (N/sqrt(Hz))")
+    p.add_argument("--q", default="1", help="Q diagonal: one value or one per state (-)")
+    p.add_argument("--r", type=float, default=LQR_R,
+                   help="R (-): the voltage in units of V_ref = 100 V")
+    p.add_argument("--method", choices=METHODS, default=_default(design_lqr, "method"),
+                   help="Riccati solver")
+    p.add_argument("--output", "--out", dest="output", required=True,
+                   help="write the controller to this file (.npz)")
+    _json_argument(p)
+    _reduction_arguments(p)
+
+
+def _full_loop_entries(red, gain) -> dict:
+    """``lqr --json`` keys of the state feedback closed on the reduction's source model;
+    warns on stderr when that loop is unstable."""
+    from .closedloop import check_state_feedback
+
+    check = check_state_feedback(red, gain)
+    _warn_unstable(check)
+    return {"full_model_closed_loop_poles": check.poles.tolist(),
+            "full_model_stable": check.stable,
+            "full_model_max_real_part": check.max_real_part,
+            "full_model_summary": check.summary}
+
+
+def _warn_unstable(check) -> None:
+    if not check.stable:
+        print(f"acld: warning: {check.summary}", file=sys.stderr)
+
+
+def _lqg(args) -> int:
+    import numpy as np
+
+    from .checks import integer, number
+    from .files import check_output_path, dumps_json
+
+    output = check_output_path(args.output, "--output", (".npz",))
+    n_modes = integer("--modes", args.modes, minimum=1)
+    q = _weights(args.q, 2 * n_modes)
+    r = number("--r", args.r, positive=True)
+    sensor_noise = (None if args.sensor_noise is None
+                    else number("--sensor-noise", args.sensor_noise, positive=True))
+    process_noise = number("--process-noise", args.process_noise, positive=True)
+    name, config = _load(args)
+
+    from . import reduce_model
+    from .closedloop import check_output_feedback
+    from .control import closed_loop_modes
+    from .controllability import require_controllable
+    from .lqg import SENSOR_NOISE_UNITS, design_lqg, lqg_margins, save_controller
+
+    red = reduce_model(config, n_modes=n_modes, method=args.reduction, tol=args.tol,
+                       max_iterations=args.max_iterations,
+                       keep_internal=args.keep_internal_modes, backend=args.backend)
+    model = red.reduced
+    require_controllable(model)
+    ctrl = design_lqg(model, q, r, sensor=args.sensor, sensor_noise=sensor_noise,
+                      process_noise=process_noise, method=args.method)
+    margins = lqg_margins(model, ctrl) if model.n_voltages == 1 else None
+    check = check_output_feedback(red, ctrl)
+    save_controller(ctrl, output)
+    freq, zeta = closed_loop_modes(ctrl.closed_loop_eigenvalues)
+    result = {
+        "config": name, "output": str(output), "sensor": ctrl.sensor,
+        "sensor_noise": ctrl.sensor_noise, "process_noise_n": ctrl.process_noise,
+        "q": q.tolist(), "r": r, "method": args.method, "n_controller_states": ctrl.n_states,
+        "margins": margins.as_dict() if margins is not None else None,
+        "margins_note": None if margins is not None else
+        f"margins at the plant input need one voltage; the model has {model.n_voltages}",
+        "closed_loop_frequencies_hz": freq.tolist(),
+        "closed_loop_damping_ratios": zeta.tolist(),
+        "open_loop_damping_ratios": model.damping_ratios.tolist(),
+        "reduced_model_stable": check.reduced_stable,
+        "reduced_closed_loop_poles": check.reduced_poles.tolist(),
+        "stable": check.stable, "full_model_stable": check.stable,
+        "spillover_unstable": check.spillover_unstable,
+        "full_model_max_real_part": check.max_real_part,
+        "full_model_closed_loop_poles": check.poles.tolist(),
+        "full_model_pole_cutoff_rad_s": check.cutoff_rad_s,
+        "full_model_summary": check.summary,
+    }
+    _warn_unstable(check)
+    if args.json:
+        print(dumps_json(result))
+        return 0
+    print(f"{name}: LQG on the {model.n_modes}-mode model, sensor {ctrl.sensor} (noise "
+          f"{ctrl.sensor_noise:g} {SENSOR_NOISE_UNITS[ctrl.sensor]}), process noise {ctrl.process_noise:g} N/sqrt(Hz), "
+          f"R = {r:g}")
+    for i, (f, z) in enumerate(zip(freq, zeta), 1):
+        print(f"  closed-loop mode {i}: {f:10.3f} Hz  damping {100 * z:7.4f}%")
+    if margins is not None:
+        def shown(value, unit=""):
+            return "infinite" if not np.isfinite(value) else f"{value:.3g}{unit}"
+
+        print(f"margins at the plant input: gain x{shown(margins.gain_margin_up)} up, "
+              f"x{shown(margins.gain_margin_down)} down, phase "
+              f"{shown(margins.phase_margin_deg, ' deg')}")
+    print(check.summary)
+    print(f"wrote {output}")
+    return 0
 
 
 # -- table2 ---------------------------------------------------------------------------------
@@ -604,6 +721,8 @@ COMMANDS = {
     "tune": ("tune the LQR weights by PSO and/or CasADi", _tune_arguments, _tune),
     "reproduce": ("the paper's section 5: report, results, figures", _reproduce_arguments,
                   _reproduce),
+    "lqg": ("output feedback (Kalman filter + LQR), checked on the full GHM model; writes "
+            "the controller (.npz)", _lqg_arguments, _lqg),
     "table2": ("the paper's Table 2 against this model", _table2_arguments, _table2),
     "fit-ghm": ("fit GHM terms to measured complex modulus data (CSV)", _fit_ghm_arguments,
                 _fit_ghm),

@@ -13,7 +13,7 @@ import platform
 import tempfile
 from pathlib import Path
 
-from . import core, fitting, reduction, tuning
+from . import core, fitting, lqg, reduction, tuning
 
 TARGETS = {
     "numpy_over_lambdify_loop_at_1e5": (">=", 10.0),
@@ -27,6 +27,7 @@ TARGETS = {
     "fit_4_terms_60_points_s": ("<", 5.0),
     "fit_4_terms_max_modulus_error": ("<=", 0.06),
     "fit_4_terms_max_loss_factor_error": ("<=", 0.20),
+    "lqg_design_and_full_check_s": ("<", 0.5),
 }
 
 
@@ -39,6 +40,7 @@ def main(argv=None) -> int:
     sections = [("kernels", core.kernel_throughput), ("assembly", core.assembly_time),
                 ("model", core.structure1_build_and_solve), ("cli", core.cli_wall_time),
                 ("reduction", reduction.reduction_times), ("lqr", reduction.lqr_times),
+                ("lqg", lqg.lqg_times),
                 ("tuning", tuning.tuning_times), ("reproduce", tuning.reproduce_time),
                 ("ghm_fit", fitting.ghm_fit_times)]
     for name, fn in sections:
