@@ -76,7 +76,7 @@ def model_modes(model: GHMModel, n_modes: int | None = None, method: str = "auto
     """
     return lowest_modes(model.mass, model.damping, model.stiffness, model.n_physical,
                         n_modes=n_modes, method=method, keep_internal=keep_internal,
-                        static_stiffness=model.static_physical_stiffness(),
+                        static_stiffness=model.static_physical_stiffness,
                         creep_shifts=model.creep_shifts() if creep else (),
                         stiffness_form=lambda phi: stiffness_form(model, phi))
 

@@ -192,8 +192,8 @@ def lowest_modes(mass, damping, stiffness, n_physical: int, n_modes: int | None 
     method : {"auto", "dense", "sparse"}
     keep_internal : bool
         Keep GHM-internal oscillatory modes among the retained ones.
-    static_stiffness : scipy.sparse matrix, optional
-        The physical stiffness with the viscoelastic modulus at its static value
+    static_stiffness : callable, optional
+        Returns the physical stiffness with the viscoelastic modulus at its static value
         ``G_inf``: its undamped modes bound the damped frequencies from below and so
         place the sparse route's shifts (default: the high-frequency limit only).
     creep_shifts : sequence of float
@@ -224,8 +224,12 @@ def lowest_modes(mass, damping, stiffness, n_physical: int, n_modes: int | None 
     _check_memory(estimate_memory_bytes(m, d, k, method), f"a {method} modal analysis of "
                                                            f"{2 * n} states")
     scale = _jacobi_scale(k)
-    s = sps.diags(scale)
-    ms, ds, ks = (s @ a @ s for a in (m, d, k))
+    if method == "dense":  # small: dense arrays are faster than sparse bookkeeping
+        m, d, k = (a.toarray() for a in (m, d, k))
+        ms, ds, ks = (scale[:, None] * a * scale[None, :] for a in (m, d, k))
+    else:
+        s = sps.diags(scale)
+        ms, ds, ks = (s @ a @ s for a in (m, d, k))
     if method == "dense":
         lam, phi = _dense_pairs(ms, ds, ks)
         res = _scaled_residuals(lam, phi, ms, ds, ks)
@@ -234,7 +238,7 @@ def lowest_modes(mass, damping, stiffness, n_physical: int, n_modes: int | None 
             raise ModelError("modes: the sparse route needs the number of modes")
         sp_ = sps.diags(scale[:n_physical])
         static = (None if static_stiffness is None else
-                  sp_ @ sps.csr_matrix(static_stiffness) @ sp_)
+                  sp_ @ sps.csr_matrix(static_stiffness()) @ sp_)
         lam, phi, res = _sparse_pairs(ms, ds, ks, n_physical, n_modes, static,
                                       creep_shifts)
     _check_pairs(lam, res)
@@ -248,7 +252,6 @@ def lowest_modes(mass, damping, stiffness, n_physical: int, n_modes: int | None 
 
 def _dense_pairs(m, d, k) -> tuple[np.ndarray, np.ndarray]:
     n = m.shape[0]
-    m, d, k = m.toarray(), d.toarray(), k.toarray()
     try:
         factor = sla.cho_factor(m)
     except np.linalg.LinAlgError:
@@ -303,16 +306,17 @@ def _shift_invert(m, d, k, sigma: complex, count: int):
     return sigma + 1.0 / mu, vectors[:n]
 
 
+def _norm1(a) -> float:
+    return float(spla.norm(a, 1) if sps.issparse(a) else np.linalg.norm(a, 1))
+
+
 def _scaled_residuals(lam, phi, m, d, k) -> np.ndarray:
     """Relative residuals of eigenpairs of a Jacobi-scaled pencil (unit K diagonal)."""
-    norms = [spla.norm(a, 1) for a in (m, d, k)]
-    res = np.empty(lam.size)
-    for j, mu in enumerate(lam):
-        v = phi[:, j]
-        r = np.linalg.norm(mu * mu * (m @ v) + mu * (d @ v) + k @ v, 1)
-        res[j] = r / ((abs(mu) ** 2 * norms[0] + abs(mu) * norms[1] + norms[2])
-                      * np.linalg.norm(v, 1))
-    return res
+    norms = [_norm1(a) for a in (m, d, k)]
+    r = lam * lam * (m @ phi) + lam * (d @ phi) + k @ phi
+    size = (np.abs(lam) ** 2 * norms[0] + np.abs(lam) * norms[1] + norms[2]) \
+        * np.abs(phi).sum(axis=0)
+    return np.abs(r).sum(axis=0) / np.maximum(size, 1e-300)
 
 
 def _sparse_pairs(m, d, k, n_physical, n_modes, static_stiffness, creep_shifts):
@@ -369,7 +373,7 @@ def refine_eigenvalues(lam, phi, mass, damping, stiffness_form) -> np.ndarray:
     m = np.einsum("ik,ik->k", phi, mass @ phi)
     d = np.einsum("ik,ik->k", phi, damping @ phi)
     k = stiffness_form(phi)
-    if sps.csr_matrix(damping).count_nonzero() == 0:
+    if not np.any(damping.data if sps.issparse(damping) else damping):
         # Undamped: l = +-i sqrt(k / m) exactly (real k/m for a real mode shape).
         return 1j * np.sign(lam.imag) * np.sqrt(np.abs((k / m).real))
     disc = np.sqrt(d * d - 4 * m * k + 0j)
@@ -382,15 +386,13 @@ def refine_eigenvalues(lam, phi, mass, damping, stiffness_form) -> np.ndarray:
 
 def _normalise(lam, phi, m, d) -> np.ndarray:
     """Scale each column so that ``phi^T (2 l M + D) phi = 1``."""
-    out = np.empty_like(phi, dtype=complex)
-    for j in range(lam.size):
-        v = phi[:, j]
-        norm = v @ (2 * lam[j] * (m @ v) + d @ v)
-        if not np.isfinite(norm) or norm == 0:
-            raise NumericalError(f"modes: eigenvalue {lam[j]:.4g} has a defective "
-                                 f"eigenvector (phi^T (2 l M + D) phi = {norm:.3g})")
-        out[:, j] = v / np.sqrt(norm)
-    return out
+    norm = np.einsum("ik,ik->k", phi, 2 * lam * (m @ phi) + d @ phi)
+    bad = ~np.isfinite(norm) | (norm == 0)
+    if np.any(bad):
+        j = int(np.flatnonzero(bad)[0])
+        raise NumericalError(f"modes: eigenvalue {lam[j]:.4g} has a defective "
+                             f"eigenvector (phi^T (2 l M + D) phi = {norm[j]:.3g})")
+    return phi / np.sqrt(norm)
 
 
 def _check_pairs(lam, residuals) -> None:
@@ -424,8 +426,8 @@ def _classify(lam, phi, m, d, n_physical, keep_internal, solver) -> ModeSet:
     share = phys / np.maximum(total, 1e-300)
     structural = np.ones(osc.size, bool) if keep_internal else share >= PHYSICAL_SHARE_THRESHOLD
     phi_creep = _normalise(lam[creep], phi[:, creep].astype(complex), m, d)
-    # A real mode's normalised vector is real or purely imaginary: keep it real with
-    # the sign of phi^T (2 l M + D) phi carried by the eigenvalue's residue (see truncate).
+    # A real mode's normalised vector may be purely imaginary (phi^T (2 l M + D) phi < 0):
+    # only products of two such vectors matter, and they are real (acld.truncate).
     return ModeSet(eigenvalues=lam[osc][structural], vectors=phi_osc[:, structural],
                    physical_shares=share[structural],
                    internal_eigenvalues=lam[osc][~structural],
