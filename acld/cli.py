@@ -301,12 +301,11 @@ def _bode_figure(red, path, name) -> None:
     import numpy as np
 
     from .figures import plot_bode
-    from .statespace import frequency_response, full_state_space
+    from .statespace import frequency_response, second_order_frequency_response
 
-    full = full_state_space(red.full)
-    f = np.logspace(0, np.log10(3 * red.reduced.frequencies_hz[-1]), 600)
     model = red.reduced
-    plot_bode(f, {"full GHM model": frequency_response(full.a, full.b, full.c, full.d, f)[:, 0, 0],
+    f = np.logspace(0, np.log10(3 * model.frequencies_hz[-1]), 400)
+    plot_bode(f, {"full GHM model": second_order_frequency_response(red.full, f),
                   f"reduced ({model.n_modes} modes)":
                       frequency_response(model.a, model.b, model.c, model.d, f)[:, 0, 0]},
               f"{name}: voltage to tip displacement", path, model.frequencies_hz)
@@ -436,7 +435,14 @@ def _full_loop_entries(red, gain) -> dict:
     warns on stderr when that loop is unstable."""
     from .closedloop import check_state_feedback
 
-    check = check_state_feedback(red, gain)
+    try:
+        check = check_state_feedback(red, gain)
+    except ModelError as exc:  # too large for the dense loop: say so, do not fail the design
+        print(f"acld: warning: the loop was not checked on the full model ({exc})",
+              file=sys.stderr)
+        return {"full_model_closed_loop_poles": None, "full_model_stable": None,
+                "full_model_max_real_part": None,
+                "full_model_summary": f"not checked: {exc}"}
     _warn_unstable(check)
     return {"full_model_closed_loop_poles": check.poles.tolist(),
             "full_model_stable": check.stable,

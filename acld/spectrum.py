@@ -239,14 +239,15 @@ def lowest_modes(mass, damping, stiffness, n_physical: int, n_modes: int | None 
         sp_ = sps.diags(scale[:n_physical])
         static = (None if static_stiffness is None else
                   sp_ @ sps.csr_matrix(static_stiffness()) @ sp_)
-        lam, phi, res = _sparse_pairs(ms, ds, ks, n_physical, n_modes, static,
-                                      creep_shifts)
+        lam, phi, distance = _sparse_pairs(ms, ds, ks, n_physical, n_modes, static,
+                                           creep_shifts)
+        res = _scaled_residuals(lam, phi, ms, ds, ks)
     _check_pairs(lam, res)
     phi = phi * scale[:, None]
     if stiffness_form is not None:
         lam = refine_eigenvalues(lam, phi, m, d, stiffness_form)
     if method == "sparse":
-        lam, phi, res = _unique(lam, phi, res)
+        lam, phi = _unique(lam, phi, distance)
     return _classify(lam, phi, m, d, n_physical, keep_internal, method)
 
 
@@ -325,30 +326,36 @@ def _sparse_pairs(m, d, k, n_physical, n_modes, static_stiffness, creep_shifts):
              _undamped_guesses(m, static_stiffness, n_physical, n_modes + 2))
     shifts = [1j * 0.5 * (a + b) for a, b in zip(lower, upper)]
     shifts += [-abs(float(rate)) for rate in creep_shifts]
-    lams, vecs = [], []
+    lams, vecs, owner = [], [], []
     for sigma in shifts:
         lam, phi = _shift_invert(m, d, k, sigma, PER_SHIFT)
         lams.append(lam)
         vecs.append(phi)
+        owner.append(np.full(lam.size, sigma))
     lam = np.concatenate(lams)
     phi = np.concatenate(vecs, axis=1)
+    owner = np.concatenate(owner)
     keep = lam.imag >= -SPARSE_REAL_TOLERANCE * np.abs(lam)  # one of each conjugate pair
-    lam, phi = lam[keep], phi[:, keep]
+    lam, phi, owner = lam[keep], phi[:, keep], owner[keep]
     real = np.abs(lam.imag) <= SPARSE_REAL_TOLERANCE * np.abs(lam)
     lam = np.where(real, lam.real + 0j, lam)
     phi[:, real] = phi[:, real].real
-    return lam, phi, _scaled_residuals(lam, phi, m, d, k)
+    # How far each pair lies from its own shift, relative: the nearer, the more accurate.
+    distance = np.abs(lam - owner) / np.maximum(np.abs(lam), 1e-300)
+    return lam, phi, distance
 
 
-def _unique(lam, phi, res, tolerance: float = 1e-6):
-    """Each eigenvalue once: shifts overlap, so a mode is found several times, less
-    accurately far from its shift; keep the copy with the smallest residual."""
+def _unique(lam, phi, distance, tolerance: float = 1e-4):
+    """Each eigenvalue once. Shifts overlap, so a mode is found several times, and less
+    accurately far from its shift (measured on 4000 elements: copies 1e-6 apart after
+    refinement); keep the copy found nearest its shift. Distinct modes of a beam are far
+    more than ``tolerance`` apart."""
     chosen: list[int] = []
-    for i in np.argsort(res, kind="stable"):
+    for i in np.argsort(distance, kind="stable"):
         if all(abs(lam[i] - lam[j]) > tolerance * abs(lam[i]) for j in chosen):
             chosen.append(i)
     chosen = np.array(sorted(chosen, key=lambda i: abs(lam[i])), dtype=int)
-    return lam[chosen], phi[:, chosen], res[chosen]
+    return lam[chosen], phi[:, chosen]
 
 
 def refine_eigenvalues(lam, phi, mass, damping, stiffness_form) -> np.ndarray:

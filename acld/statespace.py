@@ -15,6 +15,9 @@ from .errors import ModelError
 from .ghm import GHMModel
 from .models import StateSpaceModel, input_names
 
+#: Memory (bytes) a dense state space may take; larger models use the sparse routes.
+DENSE_LIMIT_BYTES = 4 * 2**30
+
 def second_order_state_space(mass, damping, stiffness, forces: np.ndarray, output_dof: int,
                              input_names: tuple) -> StateSpaceModel:
     """State space of ``M X'' + D X' + K X = F u`` with tip outputs.
@@ -32,9 +35,15 @@ def second_order_state_space(mass, damping, stiffness, forces: np.ndarray, outpu
     -------
     StateSpaceModel
     """
+    n = mass.shape[0]
+    need = 3 * 8 * (2 * n) ** 2  # A, and two dense n x n solves on the way
+    if need > DENSE_LIMIT_BYTES:
+        raise ModelError(f"model: a dense state space of {2 * n} states would need about "
+                         f"{need / 2**30:.1f} GiB (limit {DENSE_LIMIT_BYTES / 2**30:.0f} GiB); "
+                         f"use the sparse routes (modes, reduction, "
+                         f"second_order_frequency_response)")
     dense = lambda x: x.toarray() if hasattr(x, "toarray") else np.asarray(x, float)  # noqa: E731
     m, d, k = dense(mass), dense(damping), dense(stiffness)
-    n = m.shape[0]
     factor = sla.cho_factor(m)
     a = np.zeros((2 * n, 2 * n))
     a[:n, :n] = -sla.cho_solve(factor, d)
@@ -96,6 +105,39 @@ def _tip_state_space(model, tip_dof: int, n_physical: int, disturbance_dof) -> S
     forces = _forces(model.piezo_force, n_physical, dof)
     return second_order_state_space(model.mass, model.damping, model.stiffness, forces,
                                     tip_dof, input_names(model.piezo_force.shape[1]))
+
+
+def second_order_frequency_response(model: GHMModel, frequencies_hz,
+                                    input_column: int = 0) -> np.ndarray:
+    """Tip displacement per unit input of the full GHM model, sparse: one LU of
+    ``K - w^2 M + i w D`` per frequency (no dense state matrix).
+
+    Parameters
+    ----------
+    model : GHMModel
+    frequencies_hz : array_like
+    input_column : int
+        Input: a patch's voltage (``0 .. n_patches - 1``) or the tip force (the last).
+
+    Returns
+    -------
+    numpy.ndarray of complex, shape (n_frequencies,)
+        m/V or m/N.
+    """
+    import scipy.sparse as sps
+    import scipy.sparse.linalg as spla
+
+    n_v = model.piezo_force.shape[1]
+    if not 0 <= input_column <= n_v:
+        raise ModelError(f"input_column: must be in 0..{n_v}, got {input_column}")
+    force = (model.piezo_force[:, input_column] if input_column < n_v
+             else model.force_vector(model.tip_dof))
+    out = np.empty(len(frequencies_hz), dtype=complex)
+    for i, f in enumerate(np.asarray(frequencies_hz, dtype=float)):
+        w = 2 * np.pi * f
+        pencil = sps.csc_matrix(model.stiffness - w * w * model.mass + 1j * w * model.damping)
+        out[i] = spla.splu(pencil).solve(force.astype(complex))[model.tip_dof]
+    return out
 
 
 def frequency_response(a, b, c, d, frequencies_hz) -> np.ndarray:

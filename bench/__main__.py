@@ -13,7 +13,7 @@ import platform
 import tempfile
 from pathlib import Path
 
-from . import core, fitting, lqg, reduction, tuning
+from . import core, fitting, large, lqg, reduction, tuning
 
 TARGETS = {
     "numpy_over_lambdify_loop_at_1e5": (">=", 10.0),
@@ -24,6 +24,12 @@ TARGETS = {
     "casadi_over_pso_best": ("<=", 1.001),
     "casadi_over_pso_evaluations": ("<=", 0.1),
     "reproduce_s": ("<", 120.0),
+    "modes_2000_elements_s": ("<", 30.0),
+    "modes_2000_elements_peak_mb": ("<", 1536.0),
+    "modes_2000_frequency_error": ("<", 1e-5),
+    "modes_2000_damping_error": ("<", 1e-3),
+    "time_growth_exponent_250_4000": ("<=", 1.3),
+    "cli_reduce_4000_elements_s": ("<", 60.0),
     "fit_4_terms_60_points_s": ("<", 5.0),
     "fit_4_terms_max_modulus_error": ("<=", 0.06),
     "fit_4_terms_max_loss_factor_error": ("<=", 0.20),
@@ -40,6 +46,7 @@ def main(argv=None) -> int:
     sections = [("kernels", core.kernel_throughput), ("assembly", core.assembly_time),
                 ("model", core.structure1_build_and_solve), ("cli", core.cli_wall_time),
                 ("reduction", reduction.reduction_times), ("lqr", reduction.lqr_times),
+                ("large_mesh", large.large_mesh_modes), ("large_reduce", large.cli_reduce_4000),
                 ("lqg", lqg.lqg_times),
                 ("tuning", tuning.tuning_times), ("reproduce", tuning.reproduce_time),
                 ("ghm_fit", fitting.ghm_fit_times)]

@@ -13,7 +13,7 @@ import numpy as np
 import acld
 from acld import kernels
 
-from .timing import median_seconds
+from .timing import median_seconds, record
 
 TREATED = ("treated_stiffness", "treated_shear_stiffness", "treated_mass", "treated_piezo_force")
 
@@ -78,13 +78,17 @@ def assembly_time(n_elements: int = 100_000) -> dict:
 
 
 def structure1_build_and_solve() -> dict:
-    """Config to modes of structure 1 (full GHM model), after import."""
+    """Config to modes of structure 1 (full GHM model), and to the reduced model, after
+    import: minimum and spread of the repeats."""
     cfg = acld.paper_config("structure1")
-
-    def run():
-        return acld.full_modes(acld.build_model(cfg)).first(4)
-
-    return {"structure1_build_and_solve_s": median_seconds(run, repeat=7, min_time=0.2)}
+    out: dict = {}
+    record(out, "structure1_build_and_solve_s",
+           lambda: acld.full_modes(acld.build_model(cfg)).first(4), repeat=7, min_time=0.2)
+    record(out, "structure1_build_solve_reduce_s", lambda: acld.reduce_model(cfg),
+           repeat=7, min_time=0.2)
+    record(out, "structure1_reduce_by_condensation_s",
+           lambda: acld.reduce_model(cfg, method="condensation"), repeat=3, min_time=0.2)
+    return out
 
 
 def cli_wall_time(repeat: int = 5) -> dict:

@@ -11,12 +11,13 @@ from acld.control import lqr
 from acld.statespace import condensed_state_space
 from acld.truncate import modal_truncation
 
-from .timing import median_seconds
+from .timing import median_seconds, record
 
 
 def reduction_times() -> dict:
-    """Condensation (to the default tolerance) and truncation of structures 1-3."""
-    out = {}
+    """Both reduction routes on structures 1-3: the modal route (default) and the paper's
+    condensation (to its default tolerance), minimum and spread of the repeats."""
+    out: dict = {}
     for name in ("structure1", "structure2", "structure3"):
         model = acld.build_model(acld.paper_config(name))
         reference = acld.full_modes(model)
@@ -27,8 +28,13 @@ def reduction_times() -> dict:
             min_time=0.0)
         out[f"{name}_condense_iterations"] = condensed.iterations
         out[f"{name}_truncate_s"] = median_seconds(lambda: modal_truncation(ss, 4), repeat=5)
-        out[f"{name}_reduce_model_total_s"] = median_seconds(
-            lambda: acld.reduce_model(acld.paper_config(name)), repeat=3, min_time=0.0)
+        cfg = acld.paper_config(name)
+        modal = record(out, f"{name}_reduce_modal_s", lambda: acld.reduce_model(cfg),
+                       repeat=5, min_time=0.05)
+        paper = record(out, f"{name}_reduce_condensation_s",
+                       lambda: acld.reduce_model(cfg, method="condensation"), repeat=3,
+                       min_time=0.0)
+        out[f"{name}_condensation_over_modal"] = paper / modal
     return out
 
 

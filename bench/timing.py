@@ -1,4 +1,8 @@
-"""Small timing helpers shared by the benchmark sections."""
+"""Small timing helpers shared by the benchmark sections.
+
+Shared machines are noisy: a section records the minimum of its repeats (the least
+disturbed run) and their spread (max / min), never a single sample.
+"""
 
 from __future__ import annotations
 
@@ -7,8 +11,7 @@ import time
 from collections.abc import Callable
 
 
-def median_seconds(fn: Callable[[], object], repeat: int = 5, min_time: float = 0.05) -> float:
-    """Median wall time of ``fn()``; each sample loops until ``min_time`` has passed."""
+def _samples(fn: Callable[[], object], repeat: int, min_time: float) -> list[float]:
     samples = []
     for _ in range(repeat):
         count, start = 0, time.perf_counter()
@@ -19,4 +22,26 @@ def median_seconds(fn: Callable[[], object], repeat: int = 5, min_time: float = 
             if elapsed >= min_time:
                 break
         samples.append(elapsed / count)
-    return statistics.median(samples)
+    return samples
+
+
+def min_and_spread(fn: Callable[[], object], repeat: int = 5,
+                   min_time: float = 0.05) -> tuple[float, float]:
+    """``(minimum seconds, max / min)`` of ``repeat`` samples of ``fn()``; each sample
+    loops until ``min_time`` has passed."""
+    samples = _samples(fn, repeat, min_time)
+    return min(samples), max(samples) / min(samples)
+
+
+def record(results: dict, key: str, fn: Callable[[], object], repeat: int = 5,
+           min_time: float = 0.05) -> float:
+    """Store ``KEY`` (the minimum, s) and ``KEY_spread`` in ``results``; return the minimum."""
+    best, spread = min_and_spread(fn, repeat, min_time)
+    results[key] = best
+    results[f"{key}_spread"] = spread
+    return best
+
+
+def median_seconds(fn: Callable[[], object], repeat: int = 5, min_time: float = 0.05) -> float:
+    """Median wall time of ``fn()`` (kept for sections that compare medians)."""
+    return statistics.median(_samples(fn, repeat, min_time))
