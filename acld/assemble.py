@@ -11,7 +11,6 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sps
 
-from .generated.kernels import BEAM_DOFS_IN_TREATED
 from .kernels import get_kernels
 from .mesh import Mesh
 
@@ -59,22 +58,29 @@ class StructuralMatrices:
 
 
 class _Scatter:
-    """Scatter of stacked ``(n_el, k, k)`` blocks into an ``n x n`` CSR matrix.
+    """Scatter of stacked element blocks into an ``n x n`` CSR matrix.
 
-    The COO indices (clamped DOFs dropped) are built once and shared by every matrix with
-    the same DOF layout; SciPy's COO -> CSR conversion sums the duplicates.
+    Takes one DOF table per element kind (``(n_el, k)`` each, -1 where clamped or
+    absent). The COO indices are built once and shared by every matrix with the same
+    layout; SciPy's COO -> CSR conversion sums the duplicates.
     """
 
-    def __init__(self, dofs: np.ndarray, n: int):
-        k = dofs.shape[1]
-        rows = np.broadcast_to(dofs[:, :, None], (dofs.shape[0], k, k)).ravel()
-        cols = np.broadcast_to(dofs[:, None, :], (dofs.shape[0], k, k)).ravel()
-        self.keep = np.flatnonzero((rows >= 0) & (cols >= 0))
-        self.rows, self.cols = rows[self.keep], cols[self.keep]
+    def __init__(self, n: int, *dof_tables: np.ndarray):
+        rows, cols, keeps = [], [], []
+        for dofs in dof_tables:
+            k = dofs.shape[1]
+            r = np.broadcast_to(dofs[:, :, None], (dofs.shape[0], k, k)).ravel()
+            c = np.broadcast_to(dofs[:, None, :], (dofs.shape[0], k, k)).ravel()
+            keep = np.flatnonzero((r >= 0) & (c >= 0))
+            rows.append(r[keep])
+            cols.append(c[keep])
+            keeps.append(keep)
+        self.rows, self.cols = np.concatenate(rows), np.concatenate(cols)
+        self.keeps = keeps
         self.n = n
 
-    def __call__(self, blocks: np.ndarray) -> sps.csr_matrix:
-        data = blocks.ravel()[self.keep]
+    def __call__(self, *blocks: np.ndarray) -> sps.csr_matrix:
+        data = np.concatenate([b.reshape(-1)[keep] for b, keep in zip(blocks, self.keeps)])
         matrix = sps.coo_matrix((data, (self.rows, self.cols)), shape=(self.n, self.n)).tocsr()
         matrix.eliminate_zeros()
         return matrix
@@ -82,6 +88,10 @@ class _Scatter:
 
 def assemble(mesh: Mesh, backend: str | None = None) -> StructuralMatrices:
     """Assemble the global mass, elastic stiffness, shear stiffness and piezo force.
+
+    The kernels write straight into preallocated arrays (allocating per call cost 35-42%
+    of the C kernels' time, TOOLCHAIN.md), and each kind of element is scattered with its
+    own DOF table.
 
     Parameters
     ----------
@@ -96,25 +106,22 @@ def assemble(mesh: Mesh, backend: str | None = None) -> StructuralMatrices:
     kern = get_kernels(backend)
     n = mesh.n_dofs
     tp, bp = mesh.treated_params, mesh.beam_params
-    dofs = np.concatenate([mesh.treated_dofs, _pad_beam(mesh.beam_dofs)])
-    # Bare elements are embedded in 8x8 blocks (zero u_p rows) so that one scatter does both.
-    k_all = np.concatenate([kern.treated_stiffness(tp), _embed(kern.beam_stiffness(bp))])
-    m_all = np.concatenate([kern.treated_mass(tp), _embed(kern.beam_mass(bp))])
-    scatter = _Scatter(dofs, n)
-    mass, stiffness = scatter(m_all), scatter(k_all)
-
-    shear = kern.treated_shear_stiffness(tp)
-    force = kern.treated_piezo_force(tp)
+    n_t, n_b = tp.shape[0], bp.shape[0]
+    treated = np.empty((n_t, 8, 8))
+    bare = np.empty((n_b, 6, 6))
+    scatter = _Scatter(n, mesh.treated_dofs, mesh.beam_dofs)
+    stiffness = scatter(kern.treated_stiffness(tp, out=treated),
+                        kern.beam_stiffness(bp, out=bare))
+    mass = scatter(kern.treated_mass(tp, out=treated), kern.beam_mass(bp, out=bare))
+    shear = kern.treated_shear_stiffness(tp, out=treated)
     owner = mesh.element_patch[mesh.treated_elements]
     n_patches = len(mesh.config.patches)
-    shear_all = np.zeros_like(m_all)
-    shear_all[:shear.shape[0]] = shear
-    is_treated = np.arange(dofs.shape[0]) < shear.shape[0]
-    owner_all = np.full(dofs.shape[0], -1)
-    owner_all[is_treated] = owner
     # Each patch carries its own material, so its shear stiffness stays separate.
-    shear_by_patch = tuple(scatter(np.where((owner_all == p)[:, None, None], shear_all, 0.0))
-                           for p in range(n_patches))
+    shear_by_patch = []
+    for p in range(n_patches):
+        mine = owner == p
+        shear_by_patch.append(_Scatter(n, mesh.treated_dofs[mine])(shear[mine]))
+    force = kern.treated_piezo_force(tp)
     piezo = np.zeros((n, n_patches))
     rows = mesh.treated_dofs.ravel()
     cols = np.repeat(owner, 8)
@@ -122,7 +129,7 @@ def assemble(mesh: Mesh, backend: str | None = None) -> StructuralMatrices:
     np.add.at(piezo, (rows[keep], cols[keep]), force.ravel()[keep])
     strain, gram = _shear_factors(mesh, kern, owner, n)
     return StructuralMatrices(mesh=mesh, mass=mass, stiffness=stiffness,
-                              shear_stiffness=shear_by_patch, piezo_force=piezo,
+                              shear_stiffness=tuple(shear_by_patch), piezo_force=piezo,
                               shear_strain=strain, shear_gram=gram,
                               viscoelastic=tuple(p.viscoelastic for p in mesh.config.patches),
                               tip_dof=mesh.tip_dof)
@@ -153,21 +160,7 @@ def _shear_factors(mesh: Mesh, kern, owner: np.ndarray, n: int) -> tuple[tuple, 
         keep = cols >= 0
         strain = sps.csr_matrix((vals[keep], (rows[keep], cols[keep])),
                                 shape=(2 * n_el + 1, n))
-        gram = _Scatter(samples, 2 * n_el + 1)(g_all[local])
+        gram = _Scatter(2 * n_el + 1, samples)(g_all[local])
         strains.append(strain)
         grams.append(gram)
     return tuple(strains), tuple(grams)
-
-
-def _pad_beam(beam_dofs: np.ndarray) -> np.ndarray:
-    """6-DOF bare element DOFs -> 8 slots with -1 on the absent ``u_p``."""
-    out = np.full((beam_dofs.shape[0], 8), -1, dtype=np.int64)
-    out[:, list(BEAM_DOFS_IN_TREATED)] = beam_dofs
-    return out
-
-
-def _embed(blocks: np.ndarray) -> np.ndarray:
-    out = np.zeros((blocks.shape[0], 8, 8))
-    idx = np.array(BEAM_DOFS_IN_TREATED)
-    out[:, idx[:, None], idx[None, :]] = blocks
-    return out
