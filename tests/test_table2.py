@@ -98,3 +98,61 @@ def test_two_ghm_terms_add_two_sets_of_dissipation_coordinates():
     f_one = acld.full_modes(acld.build_model(cfg)).first(1).frequencies_hz[0]
     f_two = acld.full_modes(model).first(1).frequencies_hz[0]
     assert f_two > f_one
+
+
+def _modes_of_eq19(structure, n_modes):
+    """Independent reference without dissipation coordinates: the damped modes of the
+    nonlinear eigenproblem of Eq. (19), ``T(s) v = (s^2 M + K_e + sum_p G*_p(s) K_v,p) v = 0``,
+    by inverse iteration on ``v`` with the Rayleigh functional ``v^T T(s) v = 0`` solved
+    for ``s`` by Newton, started from the undamped modes at the static modulus."""
+    import scipy.linalg as sla
+
+    m, k_e = structure.mass.toarray(), structure.stiffness.toarray()
+    parts = [(vem.g_inf, np.array([[t.alpha, t.zeta, t.omega] for t in vem.ghm]),
+              k_v.toarray()) for vem, k_v in zip(structure.viscoelastic,
+                                                    structure.shear_stiffness)]
+
+    def t(s):
+        return s * s * m + k_e + sum(ghm_modulus(s, g, terms) * k_v for g, terms, k_v in parts)
+
+    static = k_e + sum(g * k_v for g, _, k_v in parts)
+    w2, vectors = sla.eigh(static, m)
+    found = []
+    for j in range(n_modes):
+        s, v = 1j * np.sqrt(w2[j]), vectors[:, j].astype(complex)
+        for _ in range(60):
+            v = np.linalg.solve(t(s), m @ v)
+            v /= np.linalg.norm(v)
+            for _ in range(3):  # Newton on f(s) = v^T T(s) v
+                h = 1e-6 * abs(s)
+                f, df = v @ t(s) @ v, (v @ t(s + h) @ v - v @ t(s - h) @ v) / (2 * h)
+                s = s - f / df
+        found.append(s)
+    return np.array(found)
+
+
+@pytest.mark.parametrize("name", sorted(TABLE2_FULL_HZ))
+def test_damping_ratios_match_the_nonlinear_eigenproblem_of_eq19(paper_models, name):
+    model = paper_models[name]
+    ref = _modes_of_eq19(model.structure, 4)
+    ours = acld.full_modes(model).first(4)
+    # Measured: frequencies within 1e-12, damping ratios within 6e-10.
+    np.testing.assert_allclose(ours.frequencies_hz, np.abs(ref) / (2 * np.pi), rtol=1e-11)
+    np.testing.assert_allclose(ours.damping_ratios, -ref.real / np.abs(ref), rtol=5e-9)
+
+
+def test_two_patches_two_terms_match_eq19():
+    import dataclasses
+
+    from acld.config import GHMTerm
+
+    cfg = acld.paper_config("structure1")
+    p = cfg.patches[0]
+    vem = dataclasses.replace(p.viscoelastic, ghm=(GHMTerm(6.0, 4.0, 1e4),
+                                                    GHMTerm(2.0, 1.5, 2e3)))
+    first = dataclasses.replace(p, start=0.0, length=0.05, viscoelastic=vem)
+    second = dataclasses.replace(p, start=0.17, length=0.07)
+    model = acld.build_model(dataclasses.replace(cfg, elements=12, patches=(first, second)))
+    ref = _modes_of_eq19(model.structure, 4)
+    ours = acld.full_modes(model).first(4)
+    np.testing.assert_allclose(ours.eigenvalues, ref, rtol=1e-8)
