@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .checks import integer, number
-from .errors import ModelError, NumericalError
+from .errors import NumericalError
 from .ghm import GHMModel
 from .modal import ModalResult, modal_analysis
 

@@ -63,23 +63,41 @@ class ModalResult:
                            self.internal_eigenvalues)
 
 
-def state_matrix(mass, damping, stiffness) -> np.ndarray:
-    """``A = [[-M^-1 D, -M^-1 K], [I, 0]]`` for the state ``Y = [X'; X]`` (NOTES.md, Eq. 30).
+def state_matrix(mass, damping, stiffness, forces=None):
+    """``A = [[-M^-1 D, -M^-1 K], [I, 0]]`` for the state ``Y = [X'; X]`` (NOTES.md, Eq. 30),
+    and, with ``forces``, ``B = [M^-1 F; 0]``. The one construction of the first-order form.
 
     Parameters
     ----------
     mass, damping, stiffness : array_like or scipy.sparse matrix
+    forces : numpy.ndarray, optional
+        ``F`` (coordinates x inputs).
 
     Returns
     -------
-    numpy.ndarray
+    numpy.ndarray or tuple of numpy.ndarray
+        ``A``, or ``(A, B)`` when ``forces`` is given.
+
+    Raises
+    ------
+    ModelError
+        If ``M`` is not positive definite.
     """
     m = _dense(mass)
     n = m.shape[0]
-    factor = sla.cho_factor(m)
-    rhs = np.hstack([_dense(damping), _dense(stiffness)])
-    top = -sla.cho_solve(factor, rhs)
-    return np.block([[top], [np.eye(n), np.zeros((n, n))]])
+    try:
+        factor = sla.cho_factor(m)
+    except np.linalg.LinAlgError:
+        raise ModelError("model: the mass matrix is not positive definite") from None
+    a = np.zeros((2 * n, 2 * n))
+    a[:n, :n] = -sla.cho_solve(factor, _dense(damping))
+    a[:n, n:] = -sla.cho_solve(factor, _dense(stiffness))
+    a[n:, :n] = np.eye(n)
+    if forces is None:
+        return a
+    b = np.zeros((2 * n, forces.shape[1]))
+    b[:n] = sla.cho_solve(factor, forces)
+    return a, b
 
 
 def _dense(a) -> np.ndarray:
@@ -155,7 +173,7 @@ def modal_analysis(mass, damping, stiffness) -> ModalResult:
             # Undamped: the symmetric pencil gives lambda = +-i omega exactly, zeta = 0.
             omega2 = sla.eigh(_dense(stiffness), _dense(mass), eigvals_only=True)
             return modes_from_eigenvalues(1j * np.sqrt(np.clip(omega2, 0.0, None)))
-        a = state_matrix(mass, damping, stiffness)
     except np.linalg.LinAlgError:
         raise ModelError("model: the mass matrix is not positive definite") from None
+    a = state_matrix(mass, damping, stiffness)
     return modes_from_eigenvalues(sla.eigvals(a, overwrite_a=True, check_finite=False))

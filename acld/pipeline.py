@@ -29,7 +29,7 @@ from .ghm import GHMModel, build_ghm
 from .mesh import build_mesh
 from .modal import ModalResult
 from .models import ReducedModel, StateSpaceModel
-from .spectrum import DENSE_STATE_LIMIT, ModeSet, lowest_modes
+from .spectrum import ModeSet, lowest_modes
 from .statespace import condensed_state_space, full_state_space
 from .truncate import (REFERENCE_DISPLACEMENT_M, REFERENCE_VOLTAGE_V, modal_truncation,
                        static_tip_gain, full_model_inputs, truncate_modes)

@@ -49,7 +49,8 @@ import scipy.sparse.linalg as spla
 
 from .checks import integer, one_of
 from .errors import ModelError, NumericalError
-from .modal import REAL_TOLERANCE, ModalResult, oscillatory_indices, real_indices
+from .modal import (REAL_TOLERANCE, ModalResult, oscillatory_indices, real_indices,
+                    state_matrix)
 
 METHODS = ("auto", "dense", "sparse")
 #: ``"auto"`` solves densely up to this many first-order states (2 x coordinates).
@@ -253,14 +254,7 @@ def lowest_modes(mass, damping, stiffness, n_physical: int, n_modes: int | None 
 
 def _dense_pairs(m, d, k) -> tuple[np.ndarray, np.ndarray]:
     n = m.shape[0]
-    try:
-        factor = sla.cho_factor(m)
-    except np.linalg.LinAlgError:
-        raise ModelError("model: the mass matrix is not positive definite") from None
-    a = np.zeros((2 * n, 2 * n))
-    a[:n, :n] = -sla.cho_solve(factor, d)
-    a[:n, n:] = -sla.cho_solve(factor, k)
-    a[n:, :n] = np.eye(n)
+    a = state_matrix(m, d, k)
     if not np.all(np.isfinite(a)):
         raise NumericalError("model: the state matrix is not finite (overflow: check the "
                              "configuration's magnitudes)")

@@ -8,11 +8,11 @@ default transverse at the tip). Outputs: tip displacement (m), tip velocity (m/s
 from __future__ import annotations
 
 import numpy as np
-import scipy.linalg as sla
 
 from .condense import CondensedModel
 from .errors import ModelError
 from .ghm import GHMModel
+from .modal import state_matrix
 from .models import StateSpaceModel, input_names
 
 #: Memory (bytes) a dense state space may take; larger models use the sparse routes.
@@ -42,15 +42,7 @@ def second_order_state_space(mass, damping, stiffness, forces: np.ndarray, outpu
                          f"{need / 2**30:.1f} GiB (limit {DENSE_LIMIT_BYTES / 2**30:.0f} GiB); "
                          f"use the sparse routes (modes, reduction, "
                          f"second_order_frequency_response)")
-    dense = lambda x: x.toarray() if hasattr(x, "toarray") else np.asarray(x, float)  # noqa: E731
-    m, d, k = dense(mass), dense(damping), dense(stiffness)
-    factor = sla.cho_factor(m)
-    a = np.zeros((2 * n, 2 * n))
-    a[:n, :n] = -sla.cho_solve(factor, d)
-    a[:n, n:] = -sla.cho_solve(factor, k)
-    a[n:, :n] = np.eye(n)
-    b = np.zeros((2 * n, forces.shape[1]))
-    b[:n] = sla.cho_solve(factor, forces)
+    a, b = state_matrix(mass, damping, stiffness, forces)
     c = np.zeros((2, 2 * n))
     c[0, n + output_dof] = 1.0
     c[1, output_dof] = 1.0
