@@ -1,35 +1,121 @@
-"""``acld reproduce``: a complete report, or nothing."""
+"""``acld reproduce``: a complete report or the previous one, numbers from independent sources."""
 
 from __future__ import annotations
 
+import copy
+import hashlib
 import json
+import os
 
+import numpy as np
 import pytest
 
-from acld import report
+import acld
+from acld import figures, report
 from acld.cli import main
-from acld.paper import TABLE2_FULL_HZ, TABLE4
+from acld.errors import OutputError
+from acld.files import write_text_atomic
+from acld.paper import TABLE2_CONDENSED_HZ, TABLE2_FULL_HZ, TABLE4
+from acld.report.claims import judge_claims
+from acld.report.experiments import STRUCTURES
+from acld.statespace import full_state_space
 from acld.tune import PSOSettings
 
 SMALL = PSOSettings(particles=6, iterations=3)
+#: Table 2 is reproduced to 0.028% at most (measured); NOTES.md says "about 0.02%".
+TABLE2_TOLERANCE = 5e-4
 
 
 @pytest.fixture(scope="module")
-def small_report(tmp_path_factory):
+def experiments():
+    return report.run_experiments(seed=0, pso_settings=SMALL, casadi_evaluations=15)
+
+
+@pytest.fixture(scope="module")
+def small_report(tmp_path_factory, experiments):
     out = tmp_path_factory.mktemp("rep") / "out"
-    results = report.reproduce(out, seed=0, pso_settings=SMALL, casadi_evaluations=15)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(report, "run_experiments", lambda *a, **k: copy.deepcopy(experiments))
+        results = report.reproduce(out, seed=0, pso_settings=SMALL, casadi_evaluations=15)
     return out, results
 
 
-def test_report_folder_is_complete(small_report):
+@pytest.fixture
+def fast_figures(monkeypatch, experiments):
+    """Experiments from the module's run and placeholder figures: only the folder is tested."""
+    monkeypatch.setattr(report, "run_experiments", lambda *a, **k: copy.deepcopy(experiments))
+    for name in ("plot_bode", "plot_time", "plot_spectrum", "plot_histories"):
+        monkeypatch.setattr(figures, name, lambda *args, **kw: write_text_atomic(
+            next(a for a in reversed(args) if hasattr(a, "suffix") and a.suffix == ".png"),
+            "figure"))
+
+
+def _digest(folder) -> dict:
+    return {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in folder.iterdir()}
+
+
+def test_report_folder_is_complete_and_published_by_a_link(small_report):
+    out, _ = small_report
+    assert {p.name for p in out.iterdir()} == set(report.REPORT_FILES)
+    assert out.is_symlink()
+    # Nothing else beside the report: its one version folder, no temporaries.
+    assert sorted(p.name for p in out.parent.iterdir()) == sorted(["out", os.readlink(out)])
+
+
+def test_table2_against_a_fresh_model_and_the_paper(small_report):
+    _, results = small_report
+    saved = json.loads((small_report[0] / "results.json").read_text())
+    for s in STRUCTURES:
+        # Independent route: the full GHM model built and solved here, not by the report.
+        modes = acld.full_modes(acld.build_model(acld.paper_config(s))).first(4)
+        np.testing.assert_allclose(saved["table2"][s]["full_hz"], modes.frequencies_hz,
+                                   rtol=1e-10)
+        np.testing.assert_allclose(saved["table2"][s]["full_damping"], modes.damping_ratios,
+                                   rtol=1e-8)
+        # The paper's Table 2, both columns.
+        np.testing.assert_allclose(saved["table2"][s]["full_hz"], TABLE2_FULL_HZ[s],
+                                   rtol=TABLE2_TOLERANCE)
+        np.testing.assert_allclose(saved["table2"][s]["condensed_hz"], TABLE2_CONDENSED_HZ[s],
+                                   rtol=TABLE2_TOLERANCE)
+
+
+def test_prose_numbers_come_from_the_results(small_report):
     out, results = small_report
-    names = {p.name for p in out.iterdir()}
-    assert {"report.md", "results.json", "bode_structure2.png", "bode_structure3.png",
-            "fig07_effect_of_q.png", "fig08_effect_of_r.png", "fig13_voltage_fft.png",
-            "fig14_impulse.png", "fig15_aperiodic.png", "fig16_white_noise.png"} <= names
+    text = (out / "report.md").read_text()
+    # Largest Table 2 difference, recomputed from a fresh model and the paper's table.
+    worst = max(max(abs(f / p - 1) for f, p in zip(
+        acld.full_modes(acld.build_model(acld.paper_config(s))).first(4).frequencies_hz,
+        TABLE2_FULL_HZ[s])) for s in STRUCTURES)
+    worst = max(worst, max(abs(d) for t in results["table2"].values() for d in t["condensed_rel"]))
+    assert f"Table 2 matches to {100 * worst:.3f}% at most" in text
+    assert "a few hundredths" not in text and "about 30%" not in text
+    weights = [w for runs in results["tuning"].values() if "paper" in runs
+               for w in runs["paper"]["pso"]["q"] + [runs["paper"]["pso"]["r"]]]
+    assert f"weights from {min(weights):.3g} to {max(weights):.3g}" in text
+
+
+def test_creep_share_against_the_resolvent(small_report):
+    _, results = small_report
+    for s in STRUCTURES:
+        full = full_state_space(acld.build_model(acld.paper_config(s)))
+        mode = results["creep_mode"][s]
+        lam = -mode["rate_per_s"]
+        n = full.a.shape[0]
+
+        def g(z):
+            return full.c[0] @ np.linalg.solve(z * np.eye(n) - full.a, full.b[:, 0])
+
+        # Second method: the residue as lim (s - lambda) G(s), not from eigenvectors.
+        eps = 1e-7 * abs(lam)
+        residue = eps * g(lam + eps).real
+        share = (-residue / lam) / g(0.0).real
+        assert mode["dc_share"] == pytest.approx(share, rel=1e-4)
+
+
+def test_markdown_is_rebuilt_from_results_json_alone(small_report):
+    out, _ = small_report
     saved = json.loads((out / "results.json").read_text())
-    assert saved["table2"]["structure1"]["full_hz"] == results["table2"]["structure1"]["full_hz"]
-    assert {c["claim"] for c in saved["claims"]} == {c["claim"] for c in results["claims"]}
+    assert report.render_markdown(saved) == (out / "report.md").read_text()
 
 
 def test_report_puts_each_paper_number_next_to_ours(small_report):
@@ -44,25 +130,90 @@ def test_report_puts_each_paper_number_next_to_ours(small_report):
     for claim in results["claims"]:
         assert claim["claim"] in text
         assert claim["holds"] or claim.get("why")
-    assert "not reproduced" in text or "shown, not reproduced" in text
+    assert "shown, not reproduced" in text
 
 
-def test_claims_from_table2_hold(small_report):
+def test_claims_have_ids_and_the_first_frequency_claim_follows_the_paper(small_report):
     _, results = small_report
-    first = results["claims"][0]
-    assert first["holds"], first  # f1 falls as the treatment moves to the tip
+    claims = {c["id"]: c for c in results["claims"]}
+    assert len(claims) == len(results["claims"])
+    f1 = [TABLE2_FULL_HZ[s][0] for s in STRUCTURES]  # the paper's Table 2: 27.24 > 24.76 > 21.28
+    assert claims["first_frequency_falls_towards_tip"]["holds"] == (f1[0] > f1[1] > f1[2])
 
 
-def test_failed_run_leaves_no_partial_report(tmp_path, monkeypatch):
+def test_claim_explanations_follow_the_numbers(small_report):
+    _, results = small_report
+    changed = copy.deepcopy(results)
+    row = changed["table4"]["structure1"]
+    row["Q = 10 I"].update(ours=row["structure1 opt"]["ours"] * 2, voltage_per_mm_v=98765.0)
+    why = {c["id"]: c for c in judge_claims(changed)}["own_weights_damp_most"]["why"]
+    assert "98765 V per mm" in why
+    row["Q = 10 I"]["ours"] = 0.0
+    changed["table4"]["structure2"]["Q = 10 I"]["ours"] = 0.0
+    for s, other in (("structure1", "structure2 opt"), ("structure2", "structure1 opt")):
+        changed["table4"][s][other]["ours"] = 0.0
+    assert {c["id"]: c for c in judge_claims(changed)}["own_weights_damp_most"]["holds"]
+
+
+def test_failed_run_leaves_no_partial_report(tmp_path, fast_figures, monkeypatch):
     out = tmp_path / "out"
 
     def boom(*args, **kwargs):
         raise RuntimeError("disk full")
 
-    monkeypatch.setattr(report, "_claims", boom)
+    monkeypatch.setattr(report, "render_markdown", boom)
     with pytest.raises(RuntimeError):
         report.reproduce(out, pso_settings=SMALL, casadi_evaluations=5)
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("interrupt", [KeyboardInterrupt, SystemExit, OSError])
+def test_interrupted_run_keeps_the_previous_report(tmp_path, fast_figures, monkeypatch,
+                                                    interrupt):
+    out = tmp_path / "out"
+    report.reproduce(out, pso_settings=SMALL, casadi_evaluations=5)
+    before, version = _digest(out), os.readlink(out)
+    calls = []
+
+    def interrupted(*args, **kwargs):
+        calls.append(args)
+        if len(calls) > 3:  # some figures of the new report are written by now
+            raise interrupt(28, "No space left on device") if interrupt is OSError \
+                else interrupt()
+    monkeypatch.setattr(figures, "plot_time", interrupted)
+    with pytest.raises(OutputError if interrupt is OSError else interrupt):
+        report.reproduce(out, pso_settings=SMALL, casadi_evaluations=5)
+    assert len(calls) == 4
+    assert os.readlink(out) == version and _digest(out) == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["out", version])
+
+
+def test_rerun_replaces_the_report_and_removes_the_old_version(tmp_path, fast_figures):
+    out = tmp_path / "out"
+    report.reproduce(out, pso_settings=SMALL, casadi_evaluations=5)
+    first = os.readlink(out)
+    report.reproduce(out, pso_settings=SMALL, casadi_evaluations=5)
+    assert os.readlink(out) != first
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["out", os.readlink(out)])
+    assert {p.name for p in out.iterdir()} == set(report.REPORT_FILES)
+    assert oct(os.stat(os.path.realpath(out)).st_mode & 0o777) == \
+        oct(0o777 & ~_umask())
+
+
+def _umask() -> int:
+    current = os.umask(0)
+    os.umask(current)
+    return current
+
+
+def test_real_report_folder_is_replaced_whole(tmp_path, fast_figures):
+    out = tmp_path / "out"
+    out.mkdir()
+    for name in ("report.md", "results.json", "stale_figure.png"):
+        (out / name).write_text("old")
+    report.reproduce(out, pso_settings=SMALL, casadi_evaluations=5)
+    assert out.is_symlink() and not (out / "stale_figure.png").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["out", os.readlink(out)])
 
 
 def test_cli_reproduce_bad_output(tmp_path, capsys):
@@ -72,3 +223,13 @@ def test_cli_reproduce_bad_output(tmp_path, capsys):
     blocker.write_text("x")
     assert main(["reproduce", "--out", str(blocker)]) == 2
     assert "is not a folder" in capsys.readouterr().err
+    foreign = tmp_path / "mine"
+    foreign.mkdir()
+    (foreign / "notes.txt").write_text("keep me")
+    assert main(["reproduce", "--out", str(foreign)]) == 2
+    assert "'notes.txt', which is not part of a report" in capsys.readouterr().err
+    assert (foreign / "notes.txt").read_text() == "keep me"
+    elsewhere = tmp_path / "link"
+    elsewhere.symlink_to(foreign)
+    assert main(["reproduce", "--out", str(elsewhere)]) == 2
+    assert "link that acld did not make" in capsys.readouterr().err

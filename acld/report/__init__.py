@@ -1,0 +1,143 @@
+"""Stage: report. ``acld reproduce``: the paper's section 5 in one folder.
+
+The stages, each with its input and output:
+
+1. ``experiments``: paper beams -> results. Each beam is built and reduced once
+   (:func:`~acld.report.experiments.prepare_structure`); each experiment (Table 2,
+   condensation and truncation, tuning, Table 4, Figs. 7-8, 9-13, 14-16) is one function
+   returning a JSON-ready dict, plus the curves of its figures.
+2. ``claims``: results -> the paper's qualitative claims, each with its id, verdict,
+   evidence and (when it fails) an explanation from the numbers.
+3. ``render``: results -> ``report.md`` (from ``results.json`` alone); results and
+   curves -> the PNG figures.
+4. ``folder``: the finished folder replaces ``--out`` in one rename, so a reader sees the
+   old report or the new one, and a failed or interrupted run leaves the old one intact.
+
+Paper numbers stand next to ours with the relative difference; they are compared, never
+fitted.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from .. import checks
+from ..files import dumps_json, write_text_atomic
+from ..tune import PSOSettings, default_workers
+from . import experiments as ex
+from .claims import judge_claims
+from .folder import check_report_folder, staged_report_folder
+from .render import REPORT_FILES, draw_figures, render_markdown
+
+__all__ = ["REPORT_FILES", "reproduce", "render_markdown", "run_experiments"]
+
+
+def _tuning_block(structures: dict, settings: PSOSettings, seed: int, budget: int,
+                  progress: bool, log) -> dict:
+    workers = default_workers()
+    tuning = {}
+    for s, objectives in ex.TUNING_PLAN.items():
+        tuning[s] = {}
+        for objective in objectives:
+            log(f"tuning {s} ({objective}): PSO and CasADi")
+            tuning[s][objective] = ex.tune_objective(structures[s].model, objective, settings,
+                                                     seed, budget, workers, progress)
+    return tuning
+
+
+def run_experiments(seed: int = 0, pso_settings: PSOSettings = PSOSettings(),
+                    casadi_evaluations: int = 90, progress: bool = False,
+                    log=lambda message: None) -> tuple[dict, dict]:
+    """Every experiment of the report, in memory.
+
+    Parameters
+    ----------
+    seed : int
+        Seed of the PSO runs and the white noise.
+    pso_settings : PSOSettings
+        The paper's by default.
+    casadi_evaluations : int
+        Evaluation budget of each CasADi tuning run.
+    progress : bool
+        Progress bars on stderr.
+    log : callable
+        Receives one line per stage.
+
+    Returns
+    -------
+    results : dict
+        The content of ``results.json``.
+    curves : dict
+        Arrays for the figures, by experiment.
+    """
+    start = time.perf_counter()
+    log("models: full GHM, condensation, truncation")
+    structures = {s: ex.prepare_structure(s) for s in ex.STRUCTURES}
+    res = {"settings": ex.settings_record(seed, pso_settings, casadi_evaluations),
+           "table2": ex.table2(structures), "shi_reference": ex.shi_reference(),
+           "condensation": ex.condensation(structures)}
+    curves = {}
+    res["truncation"], curves["bode"] = ex.truncation(structures)
+    res["creep_mode"] = ex.creep_mode(structures)
+    res["tuning"] = _tuning_block(structures, pso_settings, seed, casadi_evaluations,
+                                  progress, log)
+    res["paper_objective"] = ex.paper_objective(structures, res["tuning"])
+    res["voltage_weight_sensitivity"] = ex.voltage_weight_sensitivity(
+        structures, casadi_evaluations, seed)
+    res["table3"] = ex.table3(res["tuning"])
+    log("Table 4 and responses")
+    weights = ex.table4_weights(res["tuning"], structures["structure1"].model.n_states)
+    res["table4"] = ex.table4(structures, weights)
+    s1 = structures["structure1"].model
+    q_opt, r_opt = weights["structure1 opt"]
+    res["effect_of_q"], curves["effect_of_q"] = ex.effect_of_q(s1, q_opt, r_opt)
+    res["effect_of_r"], curves["effect_of_r"] = ex.effect_of_r(
+        s1, q_opt, (r_opt, weights["structure2 opt"][1], ex.EXTRA_R))
+    res["free_vibration"], curves["free_vibration"] = ex.free_vibrations(structures, weights)
+    res["excitations"], curves["excitations"] = ex.excitations(
+        structures["structure3"].model, res["tuning"]["structure3"], seed)
+    res["claims"] = judge_claims(res)
+    res["seconds"] = time.perf_counter() - start
+    return res, curves
+
+
+def reproduce(out: str | Path, seed: int = 0, pso_settings: PSOSettings = PSOSettings(),
+              casadi_evaluations: int = 90, progress: bool = False,
+              log=lambda message: None) -> dict:
+    """Run the paper's section 5 and write the report folder.
+
+    Parameters
+    ----------
+    out : str or pathlib.Path
+        Report folder: absent, empty, an earlier report or a link made by acld. It becomes
+        a link to the new report's folder, replaced in one rename (``acld.report.folder``).
+    seed : int
+        Seed of the PSO runs and the white noise.
+    pso_settings : PSOSettings
+        The paper's by default.
+    casadi_evaluations : int
+        Evaluation budget of each CasADi tuning run.
+    progress : bool
+        Progress bars on stderr.
+    log : callable
+        Receives one line per stage.
+
+    Returns
+    -------
+    dict
+        The content of ``results.json``.
+    """
+    seed = checks.seed(seed)
+    casadi_evaluations = checks.integer("casadi_evaluations", casadi_evaluations, minimum=1)
+    pso_settings.validate()
+    check_report_folder(out)
+    start = time.perf_counter()
+    results, curves = run_experiments(seed, pso_settings, casadi_evaluations, progress, log)
+    log("figures and report")
+    with staged_report_folder(out) as folder:
+        draw_figures(results, curves, folder)
+        results["seconds"] = time.perf_counter() - start  # the figures included
+        write_text_atomic(folder / "results.json", dumps_json(results, indent=2), "--out")
+        write_text_atomic(folder / "report.md", render_markdown(results), "--out")
+    return results
