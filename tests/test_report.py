@@ -169,7 +169,7 @@ def test_failed_run_leaves_no_partial_report(tmp_path, fast_figures, monkeypatch
 
 @pytest.mark.parametrize("interrupt", [KeyboardInterrupt, SystemExit, OSError])
 def test_interrupted_run_keeps_the_previous_report(tmp_path, fast_figures, monkeypatch,
-                                                    interrupt):
+                                                   interrupt):
     out = tmp_path / "out"
     report.reproduce(out, pso_settings=SMALL, casadi_evaluations=5)
     before, version = _digest(out), os.readlink(out)

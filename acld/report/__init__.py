@@ -33,8 +33,16 @@ from .render import REPORT_FILES, draw_figures, render_markdown
 __all__ = ["REPORT_FILES", "reproduce", "render_markdown", "run_experiments"]
 
 
-def _tuning_block(structures: dict, settings: PSOSettings, seed: int, budget: int,
-                  progress: bool, log) -> dict:
+def _reduction_experiments(structures: dict) -> tuple[dict, dict]:
+    res = {"table2": ex.table2(structures), "shi_reference": ex.shi_reference(),
+           "condensation": ex.condensation(structures)}
+    res["truncation"], bode = ex.truncation(structures)
+    res["creep_mode"] = ex.creep_mode(structures)
+    return res, {"bode": bode}
+
+
+def _tuning_experiments(structures: dict, settings: PSOSettings, seed: int, budget: int,
+                        progress: bool, log) -> dict:
     workers = default_workers()
     tuning = {}
     for s, objectives in ex.TUNING_PLAN.items():
@@ -43,7 +51,26 @@ def _tuning_block(structures: dict, settings: PSOSettings, seed: int, budget: in
             log(f"tuning {s} ({objective}): PSO and CasADi")
             tuning[s][objective] = ex.tune_objective(structures[s].model, objective, settings,
                                                      seed, budget, workers, progress)
-    return tuning
+    return {"tuning": tuning, "paper_objective": ex.paper_objective(structures, tuning),
+            "voltage_weight_sensitivity": ex.voltage_weight_sensitivity(structures, budget,
+                                                                        seed),
+            "table3": ex.table3(tuning)}
+
+
+def _response_experiments(structures: dict, res: dict, seed: int, log) -> tuple[dict, dict]:
+    """Table 4 and Figs. 7-16, from the tuned weights in ``res``."""
+    log("Table 4 and responses")
+    weights = ex.table4_weights(res["tuning"], structures["structure1"].model.n_states)
+    s1 = structures["structure1"].model
+    q_opt, r_opt = weights["structure1 opt"]
+    out, curves = {"table4": ex.table4(structures, weights)}, {}
+    out["effect_of_q"], curves["effect_of_q"] = ex.effect_of_q(s1, q_opt, r_opt)
+    out["effect_of_r"], curves["effect_of_r"] = ex.effect_of_r(
+        s1, q_opt, (r_opt, weights["structure2 opt"][1], ex.EXTRA_R))
+    out["free_vibration"], curves["free_vibration"] = ex.free_vibrations(structures, weights)
+    out["excitations"], curves["excitations"] = ex.excitations(
+        structures["structure3"].model, res["tuning"]["structure3"], seed)
+    return out, curves
 
 
 def run_experiments(seed: int = 0, pso_settings: PSOSettings = PSOSettings(),
@@ -74,29 +101,14 @@ def run_experiments(seed: int = 0, pso_settings: PSOSettings = PSOSettings(),
     start = time.perf_counter()
     log("models: full GHM, condensation, truncation")
     structures = {s: ex.prepare_structure(s) for s in ex.STRUCTURES}
-    res = {"settings": ex.settings_record(seed, pso_settings, casadi_evaluations),
-           "table2": ex.table2(structures), "shi_reference": ex.shi_reference(),
-           "condensation": ex.condensation(structures)}
-    curves = {}
-    res["truncation"], curves["bode"] = ex.truncation(structures)
-    res["creep_mode"] = ex.creep_mode(structures)
-    res["tuning"] = _tuning_block(structures, pso_settings, seed, casadi_evaluations,
-                                  progress, log)
-    res["paper_objective"] = ex.paper_objective(structures, res["tuning"])
-    res["voltage_weight_sensitivity"] = ex.voltage_weight_sensitivity(
-        structures, casadi_evaluations, seed)
-    res["table3"] = ex.table3(res["tuning"])
-    log("Table 4 and responses")
-    weights = ex.table4_weights(res["tuning"], structures["structure1"].model.n_states)
-    res["table4"] = ex.table4(structures, weights)
-    s1 = structures["structure1"].model
-    q_opt, r_opt = weights["structure1 opt"]
-    res["effect_of_q"], curves["effect_of_q"] = ex.effect_of_q(s1, q_opt, r_opt)
-    res["effect_of_r"], curves["effect_of_r"] = ex.effect_of_r(
-        s1, q_opt, (r_opt, weights["structure2 opt"][1], ex.EXTRA_R))
-    res["free_vibration"], curves["free_vibration"] = ex.free_vibrations(structures, weights)
-    res["excitations"], curves["excitations"] = ex.excitations(
-        structures["structure3"].model, res["tuning"]["structure3"], seed)
+    res = {"settings": ex.settings_record(seed, pso_settings, casadi_evaluations)}
+    reduction, reduction_curves = _reduction_experiments(structures)
+    res.update(reduction)
+    res.update(_tuning_experiments(structures, pso_settings, seed, casadi_evaluations,
+                                   progress, log))
+    responses, curves = _response_experiments(structures, res, seed, log)
+    res.update(responses)
+    curves.update(reduction_curves)
     res["claims"] = judge_claims(res)
     res["seconds"] = time.perf_counter() - start
     return res, curves
