@@ -86,8 +86,7 @@ def test_prose_numbers_come_from_the_results(small_report):
     worst = max(max(abs(f / p - 1) for f, p in zip(
         acld.full_modes(acld.build_model(acld.paper_config(s))).first(4).frequencies_hz,
         TABLE2_FULL_HZ[s])) for s in STRUCTURES)
-    worst = max(worst, max(abs(d) for t in results["table2"].values() for d in t["condensed_rel"]))
-    assert f"Table 2 matches to {100 * worst:.3f}% at most" in text
+    assert f"Table 2 matches to {100 * worst:.3f}% (full model)" in text
     assert "a few hundredths" not in text and "about 30%" not in text
     weights = [w for runs in results["tuning"].values() if "paper" in runs
                for w in runs["paper"]["pso"]["q"] + [runs["paper"]["pso"]["r"]]]

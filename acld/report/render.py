@@ -240,15 +240,16 @@ def _claims(res: dict) -> list[str]:
 
 
 def _differences(res: dict) -> list[str]:
-    worst = max(abs(d) for t in res["table2"].values()
-                for d in t["full_rel"] + t["condensed_rel"])
-    count = sum(len(t["full_rel"]) + len(t["condensed_rel"]) for t in res["table2"].values())
+    worst = {key: max(abs(d) for t in res["table2"].values() for d in t[key])
+             for key in ("full_rel", "condensed_rel")}
+    count = sum(len(t["full_rel"]) for t in res["table2"].values())
     po = res["paper_objective"]
     lowest = min(p["weight_min"] for p in po.values())
     highest = max(p["weight_max"] for p in po.values())
     return ["## Why numbers differ from the paper", "",
-            f"- Table 2 matches to {100 * worst:.3f}% at most (largest of its {count} "
-            "differences): the model is the paper's.",
+            f"- Table 2 matches to {100 * worst['full_rel']:.3f}% (full model) and "
+            f"{100 * worst['condensed_rel']:.3f}% (condensed) at most, the largest of {count} "
+            "differences each: the model is the paper's.",
             "- The paper's Q and R act on modal states whose normalisation it does not state; "
             "ours is documented (`acld.truncate`). Weights, damping ratios under given "
             "weights and voltages therefore differ by a factor the paper leaves open.",
