@@ -124,16 +124,8 @@ def reproduce(out: str | Path, seed: int = 0, pso_settings: PSOSettings = PSOSet
     out : str or pathlib.Path
         Report folder: absent, empty, an earlier report or a link made by acld. It becomes
         a link to the new report's folder, replaced in one rename (``acld.report.folder``).
-    seed : int
-        Seed of the PSO runs and the white noise.
-    pso_settings : PSOSettings
-        The paper's by default.
-    casadi_evaluations : int
-        Evaluation budget of each CasADi tuning run.
-    progress : bool
-        Progress bars on stderr.
-    log : callable
-        Receives one line per stage.
+    seed, pso_settings, casadi_evaluations, progress, log
+        As in :func:`run_experiments`.
 
     Returns
     -------
