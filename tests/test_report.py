@@ -17,6 +17,8 @@ from acld.errors import OutputError
 from acld.files import write_text_atomic
 from acld.paper import TABLE2_CONDENSED_HZ, TABLE2_FULL_HZ, TABLE4
 from acld.report.claims import judge_claims
+from acld.pipeline import CORRECTIONS
+from acld.report import experiments
 from acld.report.experiments import STRUCTURES
 from acld.statespace import full_state_space
 from acld.tune import PSOSettings
@@ -27,23 +29,23 @@ TABLE2_TOLERANCE = 5e-4
 
 
 @pytest.fixture(scope="module")
-def experiments():
+def experiment_run():
     return report.run_experiments(seed=0, pso_settings=SMALL, casadi_evaluations=15)
 
 
 @pytest.fixture(scope="module")
-def small_report(tmp_path_factory, experiments):
+def small_report(tmp_path_factory, experiment_run):
     out = tmp_path_factory.mktemp("rep") / "out"
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(report, "run_experiments", lambda *a, **k: copy.deepcopy(experiments))
+        mp.setattr(report, "run_experiments", lambda *a, **k: copy.deepcopy(experiment_run))
         results = report.reproduce(out, seed=0, pso_settings=SMALL, casadi_evaluations=15)
     return out, results
 
 
 @pytest.fixture
-def fast_figures(monkeypatch, experiments):
+def fast_figures(monkeypatch, experiment_run):
     """Experiments from the module's run and placeholder figures: only the folder is tested."""
-    monkeypatch.setattr(report, "run_experiments", lambda *a, **k: copy.deepcopy(experiments))
+    monkeypatch.setattr(report, "run_experiments", lambda *a, **k: copy.deepcopy(experiment_run))
     for name in ("plot_bode", "plot_time", "plot_spectrum", "plot_histories"):
         monkeypatch.setattr(figures, name, lambda *args, **kw: write_text_atomic(
             next(a for a in reversed(args) if hasattr(a, "suffix") and a.suffix == ".png"),
@@ -109,6 +111,19 @@ def test_creep_share_against_the_resolvent(small_report):
         residue = eps * g(lam + eps).real
         share = (-residue / lam) / g(0.0).real
         assert mode["dc_share"] == pytest.approx(share, rel=1e-4)
+
+
+def test_corrections_cut_from_one_reduction_equal_full_rebuilds():
+    # Second route: the pipeline run from the configuration for each correction.
+    structure = experiments.prepare_structure("structure2")
+    for correction in CORRECTIONS:
+        rebuilt = experiments.reduce_paper_beam("structure2", correction).reduced
+        reused = structure.corrected[correction]
+        for name in ("a", "b", "c", "d"):
+            np.testing.assert_allclose(getattr(reused, name), getattr(rebuilt, name),
+                                       rtol=1e-12, atol=0)
+        assert reused.metadata["correction"] == correction
+        assert reused.voltage_ratings_v == rebuilt.voltage_ratings_v
 
 
 def test_markdown_is_rebuilt_from_results_json_alone(small_report):

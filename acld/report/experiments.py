@@ -78,7 +78,7 @@ class Structure:
         return self.corrected["none"]
 
 
-def reduce_paper_beam(name: str) -> Reduction:
+def reduce_paper_beam(name: str, correction: str = "none") -> Reduction:
     """Build and reduce one paper beam: the one place where the report makes a model.
 
     The paper reduces by iterative dynamic condensation (Eqs. 24-28), then truncates.
@@ -87,8 +87,11 @@ def reduce_paper_beam(name: str) -> Reduction:
     ----------
     name : str
         A paper configuration (``acld.config.PAPER_CONFIGS``).
+    correction : {"none", "static", "creep"}
+        Quasi-static correction of the truncation; the report asks for the paper's
+        (``"none"``) and cuts the others from it (:func:`truncate_with`).
     """
-    return reduce_model(paper_config(name))
+    return reduce_model(paper_config(name), correction=correction)
 
 
 def truncate_with(reduction: Reduction, correction: str, dc_gain: np.ndarray) -> ReducedModel:
