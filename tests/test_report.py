@@ -6,6 +6,11 @@ import copy
 import hashlib
 import json
 import os
+import pickle
+import signal
+import subprocess
+import sys
+import time
 
 import numpy as np
 import pytest
@@ -200,6 +205,49 @@ def test_interrupted_run_keeps_the_previous_report(tmp_path, fast_figures, monke
     assert len(calls) == 4
     assert os.readlink(out) == version and _digest(out) == before
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["out", version])
+
+
+CHILD = """
+import pickle, signal, sys, time
+from acld import figures, report
+from acld.files import write_text_atomic
+
+results = pickle.load(open(sys.argv[2], "rb"))
+report.run_experiments = lambda *a, **k: results
+
+def slow_figure(*args, **kwargs):  # a placeholder figure, slow enough to be interrupted
+    path = next(a for a in args if hasattr(a, "suffix") and a.suffix == ".png")
+    write_text_atomic(path, "figure")
+    time.sleep(0.1)
+
+for name in ("plot_bode", "plot_time", "plot_spectrum", "plot_histories"):
+    setattr(figures, name, slow_figure)
+# What the CLI does with SIGTERM: turn it into an exception (exit 143).
+signal.signal(signal.SIGTERM, lambda *a: sys.exit(143))
+report.reproduce(sys.argv[1])
+"""
+
+
+def test_sigterm_during_the_figures_keeps_the_previous_report(tmp_path, fast_figures,
+                                                              experiment_run):
+    out = tmp_path / "reports" / "out"
+    out.parent.mkdir()
+    report.reproduce(out, pso_settings=SMALL, casadi_evaluations=5)
+    before, version = _digest(out), os.readlink(out)
+    saved = tmp_path / "experiments.pickle"
+    saved.write_bytes(pickle.dumps(experiment_run))
+    child = subprocess.Popen([sys.executable, "-c", CHILD, str(out), str(saved)])
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:  # wait until the new report has some figures
+        staged = [p for p in out.parent.iterdir()
+                  if p.name.startswith(".out.v-") and p.name != version]
+        if staged and len(list(staged[0].iterdir())) >= 3:
+            break
+        time.sleep(0.05)
+    child.send_signal(signal.SIGTERM)
+    assert child.wait(timeout=60) == 143
+    assert os.readlink(out) == version and _digest(out) == before
+    assert sorted(p.name for p in out.parent.iterdir()) == sorted(["out", version])
 
 
 def test_rerun_replaces_the_report_and_removes_the_old_version(tmp_path, fast_figures):
