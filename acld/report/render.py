@@ -87,20 +87,22 @@ def _creep_sentence(res: dict) -> str:
                       for s, c in creep.items())
     opposes = (" (a negative share opposes the net static deflection)"
                if any(c["dc_share"] < 0 for c in creep.values()) else "")
+    verdict = ("A constant D cannot follow it across the band" if min(static_low)
+               > max(creep_low) else "A constant D does about as well as the creep states")
     return (f"In the full model, the creep mode with the largest share of the static "
             f"voltage-to-tip gain (its residue over its eigenvalue, divided by the DC gain) "
-            f"lies at {modes}{opposes}. A constant D cannot follow it across the band: with "
-            f"D alone the low-band error is {100 * min(static_low):.2f}-"
-            f"{100 * max(static_low):.2f}% and {worse} of {total} resonance errors grow; "
+            f"lies at {modes}{opposes}. {verdict}: with D alone the low-band error is "
+            f"{100 * min(static_low):.2f}-{100 * max(static_low):.2f}% and {worse} of {total} resonance errors grow; "
             f"keeping the creep modes brings the low band to at most "
             f"{100 * max(creep_low):.2f}% and every resonance to at most "
             f"{100 * creep_res:.2f}%.")
 
 
 def _truncation(res: dict) -> list[str]:
+    n_res = len(next(iter(res["truncation"].values()))["none"]["resonance_errors"])
     lines = ["Voltage-to-tip-displacement FRF of the reduced model against the full GHM "
-             "model: relative error at the four resonances and the largest error from 0 Hz to "
-             "f1/2. `none` is the paper's pure truncation; `static` matches the full DC gain "
+             f"model: relative error at the {n_res} resonances and the largest error from 0 Hz "
+             "to f1/2. `none` is the paper's pure truncation; `static` matches the full DC gain "
              "with D; `creep` also keeps the slow GHM creep modes.", "",
              "| structure | correction | states | error at resonances | max error 0..f1/2 |",
              "|---|---|---|---|---|"]
@@ -244,6 +246,7 @@ def _differences(res: dict) -> list[str]:
              for key in ("full_rel", "condensed_rel")}
     count = sum(len(t["full_rel"]) for t in res["table2"].values())
     po = res["paper_objective"]
+    bounds = next(iter(po.values()))
     lowest = min(p["weight_min"] for p in po.values())
     highest = max(p["weight_max"] for p in po.values())
     return ["## Why numbers differ from the paper", "",
@@ -255,9 +258,9 @@ def _differences(res: dict) -> list[str]:
             "weights and voltages therefore differ by a factor the paper leaves open.",
             "- The paper's fitness (the optimal LQR index) is ill-posed: the optimal cost falls "
             f"with the weights, and our PSO on it ends with weights from {lowest:.3g} to "
-            f"{highest:.3g} (bounds {po[next(iter(po))]['lower_bound']:g} to "
-            f"{po[next(iter(po))]['upper_bound']:g}; above). Our default objective fixes the "
-            "evaluation weights and limits the voltage.",
+            f"{highest:.3g} (bounds {bounds['lower_bound']:g} to {bounds['upper_bound']:g}; "
+            "Table 3 above). Our default objective fixes the evaluation weights and limits "
+            "the voltage.",
             "- Load amplitudes and the excitation signals' parameters are not stated; ours are "
             "in the settings of `results.json`.",
             f"- Run time: {res['seconds']:.1f} s.", ""]
