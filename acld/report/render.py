@@ -92,8 +92,8 @@ def _creep_sentence(res: dict) -> str:
     return (f"In the full model, the creep mode with the largest share of the static "
             f"voltage-to-tip gain (its residue over its eigenvalue, divided by the DC gain) "
             f"lies at {modes}{opposes}. {verdict}: with D alone the low-band error is "
-            f"{100 * min(static_low):.2f}-{100 * max(static_low):.2f}% and {worse} of {total} resonance errors grow; "
-            f"keeping the creep modes brings the low band to at most "
+            f"{100 * min(static_low):.2f}-{100 * max(static_low):.2f}% and {worse} of {total} "
+            "resonance errors grow; keeping the creep modes brings the low band to at most "
             f"{100 * max(creep_low):.2f}% and every resonance to at most "
             f"{100 * creep_res:.2f}%.")
 
