@@ -295,3 +295,6 @@ def test_cli_reproduce_bad_output(tmp_path, capsys):
     elsewhere.symlink_to(foreign)
     assert main(["reproduce", "--out", str(elsewhere)]) == 2
     assert "link that acld did not make" in capsys.readouterr().err
+    for nameless in ("", "."):
+        with pytest.raises(OutputError, match="must name a folder"):
+            report.reproduce(nameless)
