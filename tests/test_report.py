@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import dataclasses
 import hashlib
 import json
 import os
@@ -100,29 +101,45 @@ def test_prose_numbers_come_from_the_results(small_report):
     assert f"weights from {min(weights):.3g} to {max(weights):.3g}" in text
 
 
+def two_patch_beam():
+    """A beam the paper never printed: patches on elements 3-4 and 7-8, two voltages."""
+    cfg = acld.paper_config("structure1")
+    patch = cfg.patches[0]
+    return dataclasses.replace(cfg, patches=(patch, dataclasses.replace(patch, start=0.1962)))
+
+
+def _resolvent_share(full, lam: float) -> float:
+    """A mode's share of the DC gain from the resolvent, not from eigenvectors."""
+    n = full.a.shape[0]
+
+    def g(z):
+        return full.c[0] @ np.linalg.solve(z * np.eye(n) - full.a, full.b[:, 0])
+
+    eps = 1e-7 * abs(lam)
+    residue = eps * g(lam + eps).real  # lim (s - lambda) G(s)
+    return (-residue / lam) / g(0.0).real
+
+
 def test_creep_share_against_the_resolvent(small_report):
     _, results = small_report
     for s in STRUCTURES:
         full = full_state_space(acld.build_model(acld.paper_config(s)))
         mode = results["creep_mode"][s]
-        lam = -mode["rate_per_s"]
-        n = full.a.shape[0]
-
-        def g(z):
-            return full.c[0] @ np.linalg.solve(z * np.eye(n) - full.a, full.b[:, 0])
-
-        # Second method: the residue as lim (s - lambda) G(s), not from eigenvectors.
-        eps = 1e-7 * abs(lam)
-        residue = eps * g(lam + eps).real
-        share = (-residue / lam) / g(0.0).real
-        assert mode["dc_share"] == pytest.approx(share, rel=1e-4)
+        assert mode["dc_share"] == pytest.approx(_resolvent_share(full, -mode["rate_per_s"]),
+                                                 rel=1e-4)
+    beam = experiments.prepare_structure("two patches", two_patch_beam())
+    mode = experiments.creep_mode({"two patches": beam})["two patches"]
+    assert mode["dc_share"] == pytest.approx(
+        _resolvent_share(full_state_space(acld.build_model(two_patch_beam())),
+                         -mode["rate_per_s"]), rel=1e-4)
 
 
 def test_corrections_cut_from_one_reduction_equal_full_rebuilds():
     # Second route: the pipeline run from the configuration for each correction.
-    structure = experiments.prepare_structure("structure2")
+    config = two_patch_beam()
+    structure = experiments.prepare_structure("two patches", config)
     for correction in CORRECTIONS:
-        rebuilt = experiments.reduce_paper_beam("structure2", correction).reduced
+        rebuilt = experiments.reduce_beam(config, correction).reduced
         reused = structure.corrected[correction]
         for name in ("a", "b", "c", "d"):
             np.testing.assert_allclose(getattr(reused, name), getattr(rebuilt, name),

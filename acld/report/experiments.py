@@ -16,7 +16,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from .. import paper
-from ..config import paper_config
+from ..config import BeamConfig, paper_config
 from ..control import closed_loop_modes, design_lqr
 from ..excitations import excite
 from ..modal import real_indices
@@ -78,20 +78,20 @@ class Structure:
         return self.corrected["none"]
 
 
-def reduce_paper_beam(name: str, correction: str = "none") -> Reduction:
-    """Build and reduce one paper beam: the one place where the report makes a model.
+def reduce_beam(config: BeamConfig, correction: str = "none") -> Reduction:
+    """Build and reduce one beam: the one place where the report makes a model.
 
     The paper reduces by iterative dynamic condensation (Eqs. 24-28), then truncates.
 
     Parameters
     ----------
-    name : str
-        A paper configuration (``acld.config.PAPER_CONFIGS``).
+    config : BeamConfig
+        A paper beam (:func:`acld.config.paper_config`) or any other.
     correction : {"none", "static", "creep"}
         Quasi-static correction of the truncation; the report asks for the paper's
         (``"none"``) and cuts the others from it (:func:`truncate_with`).
     """
-    return reduce_model(paper_config(name), correction=correction)
+    return reduce_model(config, correction=correction)
 
 
 def truncate_with(reduction: Reduction, correction: str, dc_gain: np.ndarray) -> ReducedModel:
@@ -117,15 +117,17 @@ def truncate_with(reduction: Reduction, correction: str, dc_gain: np.ndarray) ->
                                voltage_ratings_v=base.voltage_ratings_v)
 
 
-def prepare_structure(name: str) -> Structure:
-    """Build, reduce and truncate (with each correction) one paper beam.
+def prepare_structure(name: str, config: BeamConfig | None = None) -> Structure:
+    """Build, reduce and truncate (with each correction) one beam.
 
     Parameters
     ----------
     name : str
-        A paper configuration.
+        A paper configuration, or the label of ``config``.
+    config : BeamConfig, optional
+        Default: the paper configuration ``name``.
     """
-    reduction = reduce_paper_beam(name)
+    reduction = reduce_beam(paper_config(name) if config is None else config)
     full = full_state_space(reduction.full)
     dc_gain = full.dc_gain()
     corrected = {c: truncate_with(reduction, c, dc_gain) for c in CORRECTIONS}
