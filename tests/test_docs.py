@@ -30,8 +30,6 @@ NO_DOCSTRING = "(no docstring)"
 # and "(documents absent NAME)" a stale entry. The list is exact: an entry that no longer
 # fails makes the test fail, so it cannot outlive its fix.
 ALLOWED: set[tuple[str, str, str]] = {
-    # cli.py
-    ('acld.cli', 'main', 'argv'),
     # condense.py
     ('acld.condense', 'CondensationStep', 'damping_error'),
     ('acld.condense', 'CondensationStep', 'frequency_error'),
@@ -71,9 +69,6 @@ ALLOWED: set[tuple[str, str, str]] = {
     ('acld.control', 'kleinman_start', '(not an entry: first step of)'),
     # controllability.py
     ('acld.controllability', 'check_controllability', 'model'),
-    # figures.py
-    ('acld.figures', 'save_figure', 'fig'),
-    ('acld.figures', 'save_figure', 'path'),
     # ghm.py
     ('acld.ghm', 'GHMModel.force_vector', 'dof'),
     # modal.py
@@ -84,8 +79,16 @@ ALLOWED: set[tuple[str, str, str]] = {
     ('acld.objectives', 'Evaluation', 'release_voltage_v'),
     ('acld.objectives', 'Evaluation', 'stable'),
     ('acld.objectives', 'Evaluation', 'value'),
-    # pipeline.py
-    ('acld.pipeline', 'full_modes', 'model'),
+    # truncate.py
+    ('acld.truncate', 'ModalData', 'cols'),
+    ('acld.truncate', 'ModalData', 'creep_cols'),
+    ('acld.truncate', 'ModalData', 'creep_eigenvalues'),
+    ('acld.truncate', 'ModalData', 'creep_filters'),
+    ('acld.truncate', 'ModalData', 'creep_rows'),
+    ('acld.truncate', 'ModalData', 'eigenvalues'),
+    ('acld.truncate', 'ModalData', 'filters'),
+    ('acld.truncate', 'ModalData', 'rows'),
+    ('acld.truncate', 'ModalData', 'unit'),
     # tune.py
     ('acld.tune', 'CasadiObjective', 'problem'),
     ('acld.tune', 'PSOSettings', 'c1'),

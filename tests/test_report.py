@@ -257,7 +257,7 @@ def test_sigterm_during_the_figures_keeps_the_previous_report(tmp_path, fast_fig
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline:  # wait until the new report has some figures
         staged = [p for p in out.parent.iterdir()
-                  if p.name.startswith(".out.v-") and p.name != version]
+                  if p.name.startswith(".out.tmp-")]
         if staged and len(list(staged[0].iterdir())) >= 3:
             break
         time.sleep(0.05)

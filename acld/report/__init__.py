@@ -27,7 +27,7 @@ from ..files import dumps_json, write_text_atomic
 from ..tune import PSOSettings, default_workers
 from . import experiments as ex
 from .claims import judge_claims
-from .folder import check_report_folder, staged_report_folder
+from .folder import staged_report_folder
 from .render import REPORT_FILES, draw_figures, render_markdown
 
 __all__ = ["REPORT_FILES", "reproduce", "render_markdown", "run_experiments"]
@@ -135,13 +135,13 @@ def reproduce(out: str | Path, seed: int = 0, pso_settings: PSOSettings = PSOSet
     seed = checks.seed(seed)
     casadi_evaluations = checks.integer("casadi_evaluations", casadi_evaluations, minimum=1)
     pso_settings.validate()
-    check_report_folder(out)
     start = time.perf_counter()
-    results, curves = run_experiments(seed, pso_settings, casadi_evaluations, progress, log)
-    log("figures and report")
-    with staged_report_folder(out) as folder:
+    with staged_report_folder(out) as folder:  # checks ``out`` before any work
+        results, curves = run_experiments(seed, pso_settings, casadi_evaluations, progress,
+                                          log)
+        log("figures and report")
         draw_figures(results, curves, folder)
         results["seconds"] = time.perf_counter() - start  # the figures included
-        write_text_atomic(folder / "results.json", dumps_json(results, indent=2), "--out")
-        write_text_atomic(folder / "report.md", render_markdown(results), "--out")
+        write_text_atomic(folder / "results.json", dumps_json(results, indent=2), "--output")
+        write_text_atomic(folder / "report.md", render_markdown(results), "--output")
     return results

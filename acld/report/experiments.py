@@ -26,7 +26,8 @@ from ..objectives import (RELEASE_DISPLACEMENT_M, VOLTAGE_LIMIT_V, VOLTAGE_WEIGH
 from ..pipeline import CORRECTIONS, Reduction, reduce_model
 from ..simulate import SETTLING_BAND, free_vibration, settling_time, voltage_spectrum
 from ..statespace import frequency_response, full_state_space
-from ..truncate import REFERENCE_DISPLACEMENT_M, REFERENCE_VOLTAGE_V, modal_truncation
+from ..truncate import (REFERENCE_DISPLACEMENT_M, REFERENCE_VOLTAGE_V, full_model_inputs,
+                        modal_truncation, static_tip_gain)
 from ..tune import pso, tune_casadi
 
 STRUCTURES = ("structure1", "structure2", "structure3")
@@ -91,7 +92,7 @@ def reduce_beam(config: BeamConfig, correction: str = "none") -> Reduction:
         Quasi-static correction of the truncation; the report asks for the paper's
         (``"none"``) and cuts the others from it (:func:`truncate_with`).
     """
-    return reduce_model(config, correction=correction)
+    return reduce_model(config, correction=correction, method="condensation")
 
 
 def truncate_with(reduction: Reduction, correction: str, dc_gain: np.ndarray) -> ReducedModel:
@@ -129,7 +130,7 @@ def prepare_structure(name: str, config: BeamConfig | None = None) -> Structure:
     """
     reduction = reduce_beam(paper_config(name) if config is None else config)
     full = full_state_space(reduction.full)
-    dc_gain = full.dc_gain()
+    dc_gain = static_tip_gain(reduction.full, full_model_inputs(reduction.full))
     corrected = {c: truncate_with(reduction, c, dc_gain) for c in CORRECTIONS}
     return Structure(name, reduction, full, corrected)
 

@@ -1,11 +1,13 @@
 """The report folder, replaced in one rename: a reader sees the old report or the new one.
 
-``--out DIR`` becomes a symbolic link to a versioned sibling folder ``.DIR.v-XXXXXXXX``.
-A new report is written into a fresh version folder; when it is complete, a link to it is
-made under a temporary name and renamed over ``DIR`` (``rename(2)`` replaces a link
-atomically on POSIX), then the previous version is removed. Until that rename nothing a
-reader of ``DIR`` sees has changed; any exception before it (``KeyboardInterrupt``, and
-SIGTERM once the CLI turns it into an exception) removes the new folder and the link.
+``--output DIR`` becomes a symbolic link to a versioned sibling folder
+``.DIR.v-XXXXXXXX``. A new report is written into a fresh temporary folder
+``.DIR.tmp-XXXXXXXX``; when it is complete, the folder is renamed to its version name, a
+link to it is made under a temporary name and renamed over ``DIR`` (``rename(2)`` replaces
+a link atomically on POSIX), then the previous version is removed. Until that rename
+nothing a reader of ``DIR`` sees has changed; any exception before it
+(``KeyboardInterrupt``, and SIGTERM, which the CLI turns into an exception) removes the new
+folder and the link.
 
 A ``DIR`` that is a real folder (a report written before links were used, or an empty
 folder) is renamed aside first and removed after the link is in place: for that one
@@ -33,6 +35,10 @@ def _version_prefix(out: Path) -> str:
     return f".{out.name}.v-"
 
 
+def _temporary_prefix(out: Path) -> str:
+    return f".{out.name}.tmp-"
+
+
 def _linked_version(out: Path) -> Path | None:
     """The version folder ``out`` links to, if ``out`` is a link this module made."""
     if not out.is_symlink():
@@ -43,7 +49,7 @@ def _linked_version(out: Path) -> Path | None:
     return out.parent / target
 
 
-def check_report_folder(out: str | Path, option: str = "--out") -> Path:
+def check_report_folder(out: str | Path, option: str = "--output") -> Path:
     """Check, before any work, that ``out`` can take a report.
 
     Parameters
@@ -85,16 +91,16 @@ def check_report_folder(out: str | Path, option: str = "--out") -> Path:
     return out
 
 
-def _link(stage: Path, out: Path) -> Path | None:
-    """Make ``out`` point at ``stage``; return the folder it replaced (to be removed)."""
-    link = stage.with_name(stage.name.replace(".v-", ".link-", 1))
-    os.symlink(stage.name, link)  # relative: the link and its versions move together
+def _link(version: Path, out: Path) -> Path | None:
+    """Make ``out`` point at ``version``; return the folder it replaced (to be removed)."""
+    link = version.with_name(version.name.replace(".v-", ".link-", 1))
+    os.symlink(version.name, link)  # relative: the link and its versions move together
     try:
         if out.is_symlink() or not out.exists():
             old = _linked_version(out)
             os.replace(link, out)  # the one atomic step
             return old
-        aside = stage.with_name(stage.name.replace(".v-", ".old-", 1))
+        aside = version.with_name(version.name.replace(".v-", ".old-", 1))
         os.rename(out, aside)
         try:
             os.replace(link, out)
@@ -108,7 +114,7 @@ def _link(stage: Path, out: Path) -> Path | None:
 
 
 @contextmanager
-def staged_report_folder(out: str | Path, option: str = "--out") -> Iterator[Path]:
+def staged_report_folder(out: str | Path, option: str = "--output") -> Iterator[Path]:
     """``with staged_report_folder(out) as folder:`` write the report into ``folder``.
 
     On a normal exit the folder replaces ``out`` in one rename (see the module
@@ -123,17 +129,20 @@ def staged_report_folder(out: str | Path, option: str = "--out") -> Iterator[Pat
     """
     out = check_report_folder(out, option)
     try:
-        stage = Path(tempfile.mkdtemp(dir=out.parent, prefix=_version_prefix(out)))
+        stage = Path(tempfile.mkdtemp(dir=out.parent, prefix=_temporary_prefix(out)))
     except OSError as exc:
         raise OutputError(f"{option}: cannot create a folder beside {out} "
                           f"({exc.strerror})") from None
+    version = stage.with_name(_version_prefix(out) + stage.name[len(_temporary_prefix(out)):])
     try:
         yield stage
         os.chmod(stage, _umask_mode(0o777))  # mkdtemp's 0700 ignores the umask
-        old = _link(stage, out)
+        os.rename(stage, version)
+        old = _link(version, out)
     except BaseException as exc:
-        if _linked_version(out) != stage:
+        if _linked_version(out) != version:  # not published: remove what this run made
             shutil.rmtree(stage, ignore_errors=True)
+            shutil.rmtree(version, ignore_errors=True)
         if isinstance(exc, OSError):  # e.g. disk full: one line, the old report intact
             raise OutputError(f"{option}: cannot write {out} ({exc.strerror or exc})") from None
         raise
