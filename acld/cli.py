@@ -643,7 +643,7 @@ def _reproduce_arguments(p) -> None:
     from .report import reproduce
 
     p.add_argument("--output", "--out", dest="output", default="out",
-                   help="output folder (created or updated)")
+                   help="output folder (replaced as a whole, atomically)")
     p.add_argument("--seed", type=int, default=_default(reproduce, "seed"),
                    help="seed of the PSO runs and the white noise (-, integer >= 0)")
     _json_argument(p)

@@ -35,7 +35,18 @@ STAGNATION_WINDOW = 4
 
 @dataclass(frozen=True)
 class CondensationStep:
-    """Largest relative errors of the retained modes after one iteration (0 = Guyan)."""
+    """Largest relative errors of the retained modes after one iteration.
+
+    Attributes
+    ----------
+    iteration : int
+        Iterations of Eq. (26) done (0: the static start of Eq. 25).
+    frequency_error, damping_error : float
+        Largest relative error of the retained modes' frequencies and damping ratios
+        against the full GHM model.
+    r_change : float
+        ``||R_i - R_(i-1)|| / ||R_(i-1)||`` (0 at the start).
+    """
 
     iteration: int
     frequency_error: float

@@ -90,7 +90,17 @@ _PLAIN_KEY = re.compile(r"[A-Za-z0-9_-]{1,40}")
 
 @dataclass(frozen=True)
 class GHMTerm:
-    """One GHM mini-oscillator of Eq. (18): ``alpha`` (-), ``zeta`` (-), ``omega`` (rad/s)."""
+    """One GHM mini-oscillator of Eq. (18).
+
+    Attributes
+    ----------
+    alpha : float
+        Strength (-).
+    zeta : float
+        Damping ratio of the mini-oscillator (-).
+    omega : float
+        Its natural frequency (rad/s).
+    """
 
     alpha: float
     zeta: float
@@ -99,7 +109,21 @@ class GHMTerm:
 
 @dataclass(frozen=True)
 class ViscoelasticLayer:
-    """VEM layer: thickness (m), density (kg/m^3), width (m), GHM modulus (Pa, terms)."""
+    """The viscoelastic (VEM) layer of a patch.
+
+    Attributes
+    ----------
+    thickness : float
+        ``t_v`` (m).
+    density : float
+        kg/m^3.
+    width : float
+        m.
+    g_inf : float
+        GHM static shear modulus ``G_inf`` (Pa).
+    ghm : tuple of GHMTerm
+        The mini-oscillators of Eq. (18).
+    """
 
     thickness: float
     density: float
@@ -110,9 +134,24 @@ class ViscoelasticLayer:
 
 @dataclass(frozen=True)
 class PiezoLayer:
-    """Piezo constraining layer: thickness (m), Young's modulus (Pa), density (kg/m^3),
-    width (m), d31 (m/V), and the actuator's voltage rating ``max_voltage`` (V, ``None``:
-    the default field times the thickness, see :attr:`voltage_rating_v`)."""
+    """The piezoelectric constraining layer (the actuator) of a patch.
+
+    Attributes
+    ----------
+    thickness : float
+        ``t_p`` (m).
+    youngs_modulus : float
+        Pa.
+    density : float
+        kg/m^3.
+    width : float
+        m.
+    d31 : float
+        Piezoelectric strain coefficient (m/V).
+    max_voltage : float or None
+        The actuator's voltage rating (V); ``None``: the default field times the
+        thickness (:attr:`voltage_rating_v`).
+    """
 
     thickness: float
     youngs_modulus: float
@@ -131,7 +170,17 @@ class PiezoLayer:
 
 @dataclass(frozen=True)
 class Patch:
-    """An ACLD treatment from ``start`` to ``start + length`` (m from the clamped root)."""
+    """An ACLD treatment from ``start`` to ``start + length``.
+
+    Attributes
+    ----------
+    start : float
+        Distance of its first edge from the clamped root (m).
+    length : float
+        m.
+    viscoelastic : ViscoelasticLayer
+    piezo : PiezoLayer
+    """
 
     start: float
     length: float
@@ -145,7 +194,17 @@ class Patch:
 
 @dataclass(frozen=True)
 class BaseBeam:
-    """The cantilever: length, width, thickness (m), Young's modulus (Pa), density."""
+    """The cantilever.
+
+    Attributes
+    ----------
+    length, width, thickness : float
+        m.
+    youngs_modulus : float
+        Pa.
+    density : float
+        kg/m^3.
+    """
 
     length: float
     width: float
@@ -158,8 +217,16 @@ class BaseBeam:
 class BeamConfig:
     """A whole validated model configuration.
 
-    ``elements`` is the least number of elements; ``max_element_length`` (m, optional)
-    caps the element length (see :func:`acld.mesh.element_edges`).
+    Attributes
+    ----------
+    beam : BaseBeam
+    elements : int
+        The least number of elements (:func:`acld.mesh.element_edges`).
+    patches : tuple of Patch
+    source : str
+        Where it came from, for messages.
+    max_element_length : float or None
+        Cap on the element length (m).
     """
 
     beam: BaseBeam

@@ -49,7 +49,16 @@ class ModalControllability:
 
 
 def check_controllability(model: ReducedModel) -> ModalControllability:
-    """Apply the section 3.2 criteria to the oscillatory modes of ``model``."""
+    """Apply the section 3.2 criteria to the oscillatory modes of ``model``.
+
+    Parameters
+    ----------
+    model : ReducedModel
+
+    Returns
+    -------
+    ModalControllability
+    """
     k = model.n_modes
     b = model.control_input_matrix()
     lam = model.eigenvalues

@@ -55,7 +55,14 @@ def check_output_path(path: str | Path, option: str = "output",
     return path
 
 
-def _umask_mode(mode: int = 0o666) -> int:
+def umask_mode(mode: int = 0o666) -> int:
+    """``mode`` less the process's umask: the permissions ``open()`` would give.
+
+    Parameters
+    ----------
+    mode : int
+        E.g. ``0o666`` for a file, ``0o777`` for a folder.
+    """
     current = os.umask(0)
     os.umask(current)
     return mode & ~current
@@ -94,7 +101,7 @@ def write_atomic(path: str | Path, write, option: str = "output") -> Path:
     try:
         with os.fdopen(fd, "wb") as f:
             write(f)
-        os.chmod(tmp, _umask_mode())
+        os.chmod(tmp, umask_mode())
         os.replace(tmp, path)
     except OSError as exc:
         Path(tmp).unlink(missing_ok=True)

@@ -85,7 +85,13 @@ class GHMModel:
         return tuple(sorted(rates))
 
     def force_vector(self, dof: int) -> np.ndarray:
-        """Unit force on physical DOF ``dof``, padded with zeros on dissipation coordinates."""
+        """Unit force on physical DOF ``dof``, padded with zeros on dissipation coordinates.
+
+        Parameters
+        ----------
+        dof : int
+            A physical DOF (``0 .. n_physical - 1``).
+        """
         f = np.zeros(self.n_total)
         f[dof] = 1.0
         return f

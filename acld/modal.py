@@ -49,6 +49,10 @@ class ModalResult:
     def first(self, n_modes: int) -> "ModalResult":
         """The ``n_modes`` lowest oscillatory modes.
 
+        Parameters
+        ----------
+        n_modes : int
+
         Raises
         ------
         ModelError

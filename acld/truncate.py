@@ -37,7 +37,7 @@ Quasi-static corrections (options; the paper truncates only):
 ``creep_modes``
     Also keep, as first-order real states, the GHM creep modes (real eigenvalues) slower
     than the highest retained oscillatory mode that contribute to the tip displacement.
-    For the paper's beams one such mode (about 160 Hz) carries some 30% of the static
+    For the paper's beams one such mode (155-163 Hz) carries a large share of the static
     voltage-to-tip gain, which a constant ``D`` cannot follow across the band. A creep
     state is always the mode's tip displacement (divided by ``d_ref`` under "reference").
 
@@ -72,10 +72,21 @@ CREEP_SHARE = 1e-3
 class ModalData:
     """Per retained mode, the complex quantities the real modal model is built from.
 
-    For right eigenvector ``v`` and left ``w`` (``w v = 1``) of the first-order system:
-    ``rows = w B`` (per input), ``cols = C v`` (per output), ``filters = w`` (in the
-    source's state coordinates) and ``unit = `` the factor giving ``v`` unit norm with its
-    largest entry real positive. ``creep_*``: the same for real modes.
+    For right eigenvector ``v`` and left ``w`` (``w v = 1``) of the first-order system.
+
+    Attributes
+    ----------
+    eigenvalues : numpy.ndarray of complex, shape (k,)
+    rows : numpy.ndarray, shape (k, n_inputs)
+        ``w B``.
+    cols : numpy.ndarray, shape (n_outputs, k)
+        ``C v``.
+    filters : numpy.ndarray, shape (k, n_source_states)
+        ``w`` in the source's state coordinates.
+    unit : numpy.ndarray, shape (k,)
+        The factor giving ``v`` unit norm with its largest entry real and positive.
+    creep_eigenvalues, creep_rows, creep_cols, creep_filters : numpy.ndarray
+        The same for the retained real (creep) modes, real-valued.
     """
 
     eigenvalues: np.ndarray

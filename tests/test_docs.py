@@ -30,65 +30,15 @@ NO_DOCSTRING = "(no docstring)"
 # and "(documents absent NAME)" a stale entry. The list is exact: an entry that no longer
 # fails makes the test fail, so it cannot outlive its fix.
 ALLOWED: set[tuple[str, str, str]] = {
-    # condense.py
-    ('acld.condense', 'CondensationStep', 'damping_error'),
-    ('acld.condense', 'CondensationStep', 'frequency_error'),
-    ('acld.condense', 'CondensationStep', 'iteration'),
-    ('acld.condense', 'CondensationStep', 'r_change'),
-    # config.py
-    ('acld.config', 'BaseBeam', 'density'),
-    ('acld.config', 'BaseBeam', 'length'),
-    ('acld.config', 'BaseBeam', 'thickness'),
-    ('acld.config', 'BaseBeam', 'width'),
-    ('acld.config', 'BaseBeam', 'youngs_modulus'),
-    ('acld.config', 'BeamConfig', 'beam'),
-    ('acld.config', 'BeamConfig', 'elements'),
-    ('acld.config', 'BeamConfig', 'max_element_length'),
-    ('acld.config', 'BeamConfig', 'patches'),
-    ('acld.config', 'BeamConfig', 'source'),
-    ('acld.config', 'GHMTerm', 'alpha'),
-    ('acld.config', 'GHMTerm', 'omega'),
-    ('acld.config', 'GHMTerm', 'zeta'),
-    ('acld.config', 'Patch', 'length'),
-    ('acld.config', 'Patch', 'piezo'),
-    ('acld.config', 'Patch', 'start'),
-    ('acld.config', 'Patch', 'viscoelastic'),
-    ('acld.config', 'PiezoLayer', 'd31'),
-    ('acld.config', 'PiezoLayer', 'density'),
-    ('acld.config', 'PiezoLayer', 'max_voltage'),
-    ('acld.config', 'PiezoLayer', 'thickness'),
-    ('acld.config', 'PiezoLayer', 'width'),
-    ('acld.config', 'PiezoLayer', 'youngs_modulus'),
-    ('acld.config', 'ViscoelasticLayer', 'density'),
-    ('acld.config', 'ViscoelasticLayer', 'g_inf'),
-    ('acld.config', 'ViscoelasticLayer', 'ghm'),
-    ('acld.config', 'ViscoelasticLayer', 'thickness'),
-    ('acld.config', 'ViscoelasticLayer', 'width'),
     # control.py
     ('acld.control', 'kleinman_start', '(not an entry: The open-loop Lyapunov)'),
     ('acld.control', 'kleinman_start', '(not an entry: first step of)'),
-    # controllability.py
-    ('acld.controllability', 'check_controllability', 'model'),
-    # ghm.py
-    ('acld.ghm', 'GHMModel.force_vector', 'dof'),
-    # modal.py
-    ('acld.modal', 'ModalResult.first', 'n_modes'),
     # objectives.py
     ('acld.objectives', 'Evaluation', 'damping_ratios'),
     ('acld.objectives', 'Evaluation', 'gain_v'),
     ('acld.objectives', 'Evaluation', 'release_voltage_v'),
     ('acld.objectives', 'Evaluation', 'stable'),
     ('acld.objectives', 'Evaluation', 'value'),
-    # truncate.py
-    ('acld.truncate', 'ModalData', 'cols'),
-    ('acld.truncate', 'ModalData', 'creep_cols'),
-    ('acld.truncate', 'ModalData', 'creep_eigenvalues'),
-    ('acld.truncate', 'ModalData', 'creep_filters'),
-    ('acld.truncate', 'ModalData', 'creep_rows'),
-    ('acld.truncate', 'ModalData', 'eigenvalues'),
-    ('acld.truncate', 'ModalData', 'filters'),
-    ('acld.truncate', 'ModalData', 'rows'),
-    ('acld.truncate', 'ModalData', 'unit'),
     # tune.py
     ('acld.tune', 'CasadiObjective', 'problem'),
     ('acld.tune', 'PSOSettings', 'c1'),

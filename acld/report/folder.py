@@ -25,7 +25,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from ..errors import OutputError
-from ..files import _umask_mode
+from ..files import umask_mode
 
 #: What a report folder holds (anything else in an existing folder is refused).
 REPORT_SUFFIXES = (".md", ".json", ".png")
@@ -136,7 +136,7 @@ def staged_report_folder(out: str | Path, option: str = "--output") -> Iterator[
     version = stage.with_name(_version_prefix(out) + stage.name[len(_temporary_prefix(out)):])
     try:
         yield stage
-        os.chmod(stage, _umask_mode(0o777))  # mkdtemp's 0700 ignores the umask
+        os.chmod(stage, umask_mode(0o777))  # mkdtemp's 0700 ignores the umask
         os.rename(stage, version)
         old = _link(version, out)
     except BaseException as exc:
