@@ -6,8 +6,9 @@ The runtime pipeline, one module per stage::
     mesh     BeamConfig -> Mesh            (acld.mesh)
     assemble Mesh -> StructuralMatrices    (acld.assemble, generated kernels)
     ghm      StructuralMatrices -> GHMModel (acld.ghm)
-    modal    GHMModel -> ModalResult       (acld.modal)
-    reduce   GHMModel -> CondensedModel -> ReducedModel (acld.condense, acld.truncate)
+    modes    GHMModel -> ModeSet           (acld.spectrum: dense or sparse, refined)
+    reduce   GHMModel, ModeSet -> ReducedModel (acld.truncate; the paper's route through
+             acld.condense on request)
     control  ReducedModel -> (K, S, E)     (acld.control)
     tune     ReducedModel -> TuningResult  (acld.objectives, acld.tune)
     simulate ReducedModel, K -> Response   (acld.simulate, acld.excitations)
@@ -36,7 +37,9 @@ _LAZY = {
     "Mesh": "mesh", "build_mesh": "mesh",
     "ModalResult": "modal", "modal_analysis": "modal",
     "Reduction": "pipeline", "build_model": "pipeline", "full_modes": "pipeline",
-    "reduce_model": "pipeline",
+    "model_modes": "pipeline", "reduce_model": "pipeline",
+    "ModeSet": "spectrum", "ReducedModel": "models", "StateSpaceModel": "models",
+    "ModelFileError": "errors",
 }
 
 
@@ -99,6 +102,7 @@ def load_model(path):
 
     return _load_model(path)
 
+
 __version__ = "0.1.0"
 
 __all__ = [
@@ -106,4 +110,5 @@ __all__ = [
     "NumericalError", "OutputError", "StructuralMatrices", "assemble", "build_ghm", "build_mesh",
     "build_model", "full_modes", "load_config", "loads_config", "modal_analysis",
     "paper_config", "parse_config", "Reduction", "reduce_model", "lqr", "load_model",
+    "model_modes", "ModeSet", "ReducedModel", "StateSpaceModel", "ModelFileError",
 ]
