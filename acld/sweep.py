@@ -217,6 +217,20 @@ def check_key(doc: dict, key: str, value) -> None:
             raise ConfigError(key, f"unknown key path ({exc.rule})") from None
 
 
+def value_at(doc: dict, key: str):
+    """The value ``key`` holds in ``doc`` (``None`` where absent).
+
+    Parameters
+    ----------
+    doc : dict
+        The raw TOML document.
+    key : str
+        Dotted key.
+    """
+    node, leaf = _walk(copy.deepcopy(doc), key, create=True)
+    return node.get(leaf)
+
+
 def apply_values(doc: dict, values: dict) -> dict:
     """A copy of ``doc`` with each dotted key set to its value.
 
@@ -544,7 +558,13 @@ def release_peak_voltages(model, gain, release_deflection_m: float = RELEASE_DEF
     return np.abs(voltages).max(axis=0)
 
 
-def _one_line(exc: BaseException) -> str:
+def one_line(exc: BaseException) -> str:
+    """An exception as one line: an :class:`AcldError`'s message, else ``Type: message``.
+
+    Parameters
+    ----------
+    exc : BaseException
+    """
     text = " ".join(str(exc).split())
     return text if isinstance(exc, AcldError) else f"{type(exc).__name__}: {text}"
 
@@ -585,7 +605,7 @@ def evaluate_point(doc: dict, settings: SweepSettings) -> PointResult:
                            tuple(map(float, peaks)),
                            tuple(p.piezo.voltage_rating_v for p in config.patches))
     except Exception as exc:  # a bad point is a row with its error, never a stop
-        return PointResult(_one_line(exc) or type(exc).__name__)
+        return PointResult(one_line(exc) or type(exc).__name__)
 
 
 def _evaluate_point_one_thread(doc: dict, settings: SweepSettings) -> PointResult:
@@ -804,7 +824,7 @@ class _DaskEngine:
             try:
                 result = future.result()
             except Exception as exc:  # KilledWorker, a worker without acld, a lost scheduler
-                raise EngineError(f"--scheduler {self.address}: {_one_line(exc)}; the "
+                raise EngineError(f"--scheduler {self.address}: {one_line(exc)}; the "
                                   f"finished rows are kept, rerun the same command to "
                                   f"compute the rest") from None
             yield futures[future], result
