@@ -893,7 +893,8 @@ def run_sweep(doc: dict, variations, settings: SweepSettings, out: str | Path,
     for k in keys:
         if k not in rows:
             todo[k] = todo.get(k, 0) + 1
-    values_of = {k: values for k, values in zip(keys, points)}
+    # The values as they went into each document (an integer given for a float is a float).
+    values_of = {k: {v.key: value_at(d, v.key) for v in variations} for k, d in zip(keys, docs)}
     bar = _Progress(len(points), progress)
     bar.step(reused)
     try:

@@ -1,0 +1,361 @@
+"""`acld sweep`: grids over dotted keys, values against single runs, resume, engines."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import acld
+from acld.cli import main
+from acld.errors import ModelError
+from acld.sweep import Variation, grid, parse_bounds, parse_vary
+
+# A beam the paper never printed: two patches, two GHM terms, 12 elements of 0.02 m.
+TWO_TERMS = """
+[beam]
+length = 0.24
+width = 0.0127
+thickness = 0.002
+youngs_modulus = 7.1e10
+density = 2700.0
+
+[mesh]
+elements = 12
+
+[[patches]]
+start = 0.04
+length = 0.04
+
+[patches.viscoelastic]
+thickness = 0.00025
+density = 1250.0
+g_inf = 5.0e5
+ghm = [ {{ alpha = 4.0, zeta = 3.0, omega = 8.0e3 }}{extra} ]
+
+[patches.piezo]
+thickness = 0.0005
+youngs_modulus = 7.4e10
+density = 7600.0
+d31 = -1.75e-10
+
+[[patches]]
+start = 0.16
+length = 0.04
+
+[patches.viscoelastic]
+thickness = 0.0003
+density = 1250.0
+g_inf = 5.0e5
+ghm = [ {{ alpha = 4.0, zeta = 3.0, omega = 8.0e3 }}{extra} ]
+
+[patches.piezo]
+thickness = 0.0006
+youngs_modulus = 7.4e10
+density = 7600.0
+d31 = -1.75e-10
+"""
+SECOND_TERM = ", { alpha = 2.0, zeta = 1.5, omega = 4.0e4 }"
+
+
+def _config(tmp_path: Path, name: str = "beam.toml", extra: str = SECOND_TERM) -> Path:
+    path = tmp_path / name
+    path.write_text(TWO_TERMS.format(extra=extra))
+    return path
+
+
+def _rows(path: Path) -> list[dict]:
+    return list(csv.DictReader(io.StringIO(path.read_text())))
+
+
+def _cli(args, capsys) -> tuple[int, str, str]:
+    code = main([str(a) for a in args])
+    captured = capsys.readouterr()
+    return code, captured.out, captured.err
+
+
+# ---------------------------------------------------------------- parsing
+
+
+def test_vary_linspace_and_list_forms():
+    # START:STOP:NUM is NUM evenly spaced values, both ends included: 0, 0.25, ..., 1.
+    assert parse_vary("beam.thickness=0:1:5").values == (0.0, 0.25, 0.5, 0.75, 1.0)
+    assert parse_vary("a.b=2:3:1").values == (2.0,)
+    v = parse_vary("mesh.elements=8,16")
+    assert v.key == "mesh.elements" and v.values == (8, 16)
+    assert all(isinstance(x, int) for x in v.values)
+    assert parse_vary("patches.0.start=0.01,2e-2").values == (0.01, 0.02)
+
+
+@pytest.mark.parametrize("text, match", [
+    ("beam.thickness", "KEY=VALUES"),
+    ("beam.thickness=0:1", "START:STOP:NUM"),
+    ("beam.thickness=0:1:0", "NUM: must be >= 1"),
+    ("beam.thickness=0:1:2.5", "NUM: must be an integer"),
+    ("beam.thickness=a,b", "must be a number"),
+    ("beam.thickness=0,nan", "must be finite"),
+    ("beam..thickness=1", "dotted key"),
+])
+def test_bad_vary_names_the_option(text, match):
+    with pytest.raises(acld.AcldError, match=match):
+        parse_vary(text)
+
+
+def test_bounds_need_low_below_high():
+    assert parse_bounds("patches.0.start=0.1:0.2") == ("patches.0.start", 0.1, 0.2)
+    with pytest.raises(ModelError, match="LOW must be below HIGH"):
+        parse_bounds("patches.0.start=0.2:0.1")
+
+
+def test_grid_is_the_full_product_last_key_fastest():
+    points = grid([Variation("a", (1, 2)), Variation("b", (10, 20, 30))])
+    # Nested loops, the first key outermost.
+    assert points == [{"a": a, "b": b} for a in (1, 2) for b in (10, 20, 30)]
+    with pytest.raises(ModelError, match="more than once"):
+        grid([Variation("a", (1,)), Variation("a", (2,))])
+
+
+@pytest.mark.parametrize("key, match", [
+    ("patches.2.start", "patches has 2 entries"),
+    ("patches.0.piezo.voltage", "unknown key path"),
+    ("beam.colour", "unknown key path"),
+    ("patches.0.piezo", "holds a table"),
+    ("patches.0.viscoelastic.ghm.5.omega", "ghm has 2 entries"),
+])
+def test_unknown_key_is_one_line_before_any_work(tmp_path, capsys, key, match):
+    config = _config(tmp_path)
+    out = tmp_path / "t.csv"
+    code, _, err = _cli(["sweep", config, "--vary", f"{key}=1,2", "--out", out], capsys)
+    assert code == 2 and err.count("\n") == 1 and key in err and match in err
+    assert not out.exists()
+
+
+def test_optional_absent_key_is_accepted(tmp_path, capsys):
+    # max_voltage is optional and absent from the file; the project's schema knows it.
+    config = _config(tmp_path)
+    out = tmp_path / "t.csv"
+    code, _, err = _cli(["sweep", config, "--vary", "patches.0.piezo.max_voltage=100,200",
+                         "--out", out, "--modes", "2", "--json"], capsys)
+    assert code == 0, err
+
+
+# ---------------------------------------------------------------- values
+
+
+def test_modes_match_single_acld_modes_runs_and_bad_points_fail_with_status(tmp_path, capsys):
+    # Two GHM terms; the first patch moved to the root, to mid-span, off the mesh
+    # (0.05 m is not a multiple of 0.02 m) and past the second patch (overlap).
+    config = _config(tmp_path)
+    out = tmp_path / "modes.csv"
+    code, stdout, _ = _cli(["sweep", config, "--vary", "patches.0.start=0,0.08,0.05,0.14",
+                            "--modes", "3", "--out", out, "--json"], capsys)
+    assert code == 0
+    summary = json.loads(stdout)
+    assert summary == {"points": 4, "computed": 4, "reused": 0, "failed": 2, "out": str(out)}
+    rows = _rows(out)
+    assert [r["patches.0.start"] for r in rows] == ["0.0", "0.08", "0.05", "0.14"]
+    assert "not on an element boundary" in rows[2]["status"]
+    assert "overlaps" in rows[3]["status"]
+    assert rows[2]["f1_hz"] == "" and rows[3]["zeta1"] == ""
+    for row, start in zip(rows[:2], ("0.0", "0.08")):
+        assert row["status"] == "ok"
+        # Reference: `acld modes` on the same design written out by hand.
+        single = tmp_path / f"single{start}.toml"
+        single.write_text(config.read_text().replace("start = 0.04", f"start = {start}"))
+        _, text, _ = _cli(["modes", single, "--modes", "3", "--json"], capsys)
+        ref = json.loads(text)
+        got_f = [float(row[f"f{i}_hz"]) for i in (1, 2, 3)]
+        got_z = [float(row[f"zeta{i}"]) for i in (1, 2, 3)]
+        assert got_f == ref["frequencies_hz"] and got_z == ref["damping_ratios"]
+
+
+def test_closed_loop_matches_acld_lqr_and_weights_file(tmp_path, capsys):
+    # One patch of three elements near the tip of a 12-element beam, one GHM term.
+    text = TWO_TERMS.format(extra="")
+    text = text[:text.index("[[patches]]\nstart = 0.16")]
+    config = tmp_path / "one.toml"
+    config.write_text(text)
+    out = tmp_path / "lqr.csv"
+    code, _, err = _cli(["sweep", config, "--vary", "patches.0.start=0.12,0.16",
+                         "--vary", "patches.0.piezo.thickness=0.0005", "--q", "1", "--r",
+                         "0.02", "--out", out], capsys)
+    assert code == 0, err
+    rows = _rows(out)
+    assert [r["status"] for r in rows] == ["ok", "ok"]
+    for row in rows:
+        single = tmp_path / "single.toml"
+        single.write_text(text.replace("start = 0.04", f"start = {row['patches.0.start']}"))
+        _, lqr_text, _ = _cli(["lqr", single, "--q", "1", "--r", "0.02", "--json"], capsys)
+        ref = json.loads(lqr_text)
+        zeta_cl = [float(row[f"zeta_cl{i}"]) for i in (1, 2, 3, 4)]
+        assert np.allclose(zeta_cl, ref["closed_loop_damping_ratios"], rtol=1e-9, atol=0)
+        # `acld lqr` releases a 1 N tip load; the sweep a 0.1 mm tip deflection. The
+        # response is linear in the load: scale by the 1 N static tip deflection,
+        # read off the open-loop free vibration at t = 0 (a second route).
+        model = acld.reduce_model(acld.load_config(single)).reduced
+        from acld.simulate import free_vibration
+
+        tip_1n = free_vibration(model, None, 1.0, duration=1e-3).tip_displacement_m[0]
+        expected = ref["peak_voltage_v"] * 1e-4 / abs(tip_1n)
+        assert abs(float(row["peak_voltage_v"]) / expected - 1) < 1e-9
+    # The same weights from a JSON file give the same points (same keys, same bytes).
+    weights = tmp_path / "w.json"
+    weights.write_text(json.dumps({"q": [1.0] * 8, "r": 0.02}))
+    out2 = tmp_path / "lqr2.csv"
+    assert _cli(["sweep", config, "--vary", "patches.0.start=0.12,0.16", "--vary",
+                 "patches.0.piezo.thickness=0.0005", "--weights", weights, "--out", out2],
+                capsys)[0] == 0
+    assert out2.read_bytes() == out.read_bytes()
+
+
+@pytest.mark.parametrize("content, match", [
+    ('{"q": 1}', "exactly the keys q"),
+    ('{"q": [1, 2], "r": 0.01}', "needs 1 or 8 values"),
+    ('{"q": 1, "r": -1}', "must be positive"),
+    ("not json", "not a readable JSON"),
+])
+def test_bad_weights_file_is_one_line(tmp_path, capsys, content, match):
+    weights = tmp_path / "w.json"
+    weights.write_text(content)
+    code, _, err = _cli(["sweep", _config(tmp_path), "--vary", "beam.thickness=0.002",
+                         "--weights", weights, "--out", tmp_path / "t.csv"], capsys)
+    assert code == 2 and match in err and err.count("\n") == 1
+
+
+def test_a_foreign_file_is_not_overwritten(tmp_path, capsys):
+    out = tmp_path / "t.csv"
+    out.write_text("name,value\nx,1\n")
+    code, _, err = _cli(["sweep", _config(tmp_path), "--vary", "beam.thickness=0.002",
+                         "--out", out], capsys)
+    assert code == 2 and "not this sweep's table" in err
+    assert out.read_text() == "name,value\nx,1\n"
+
+
+# ---------------------------------------------------------------- resume
+
+# 16 points with LQR: slow enough (about 0.2 s each) to interrupt partway.
+SLOW_GRID = ["--vary", "patches.0.start=0.02,0.04,0.06,0.08", "--vary",
+             "patches.0.piezo.thickness=0.0003:0.0009:4", "--q", "1", "--r", "0.01"]
+
+
+def _slow_config(tmp_path: Path) -> Path:
+    return _config(tmp_path, "slow.toml", extra="")
+
+
+def _sweep_process(config, out, workers):
+    return subprocess.Popen([sys.executable, "-m", "acld.cli", "sweep", str(config),
+                             *SLOW_GRID, "--out", str(out), "--workers", str(workers)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _wait_for_rows(path: Path, rows: int, proc, timeout: float = 120.0) -> None:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if path.exists() and path.read_text().count("\n") >= rows + 1:
+            return
+        assert proc.poll() is None, proc.communicate()
+        time.sleep(0.01)
+    raise AssertionError("no rows appeared")
+
+
+def _children(pid: int) -> list[int]:
+    text = Path(f"/proc/{pid}/task/{pid}/children").read_text()
+    parent = Path(f"/proc/{pid}/cmdline").read_bytes()
+    # Pool workers are forked: same command line as the parent (not a resource tracker).
+    return [int(c) for c in text.split()
+            if Path(f"/proc/{c}/cmdline").read_bytes() == parent]
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    """The reference table: the slow grid run once, start to end, on one worker."""
+    tmp = tmp_path_factory.mktemp("reference")
+    out = tmp / "ref.csv"
+    proc = _sweep_process(_slow_config(tmp), out, 1)
+    assert proc.wait(timeout=300) == 0, proc.communicate()
+    return out.read_bytes()
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="/proc")
+def test_sigterm_then_rerun_gives_the_same_bytes(tmp_path, uninterrupted):
+    config, out = _slow_config(tmp_path), tmp_path / "t.csv"
+    proc = _sweep_process(config, out, 2)
+    _wait_for_rows(out, 2, proc)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + signal.SIGTERM and "interrupted" in err
+    kept = out.read_text().count("\n") - 1
+    assert 2 <= kept < 16
+    rerun = subprocess.run([sys.executable, "-m", "acld.cli", "sweep", str(config),
+                            *SLOW_GRID, "--out", str(out), "--json"],
+                           capture_output=True, text=True, check=True)
+    summary = json.loads(rerun.stdout)
+    assert summary["reused"] == kept and summary["computed"] == 16 - kept
+    assert out.read_bytes() == uninterrupted
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="/proc")
+def test_killed_worker_is_reported_and_a_rerun_completes(tmp_path, uninterrupted):
+    config, out = _slow_config(tmp_path), tmp_path / "t.csv"
+    proc = _sweep_process(config, out, 2)
+    _wait_for_rows(out, 1, proc)
+    workers = _children(proc.pid)
+    assert workers, "no pool workers found"
+    os.kill(workers[0], signal.SIGKILL)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 2 and "worker process died" in err and err.count("\n") == 1
+    assert out.read_text().count("\n") - 1 < 16
+    rerun = subprocess.run([sys.executable, "-m", "acld.cli", "sweep", str(config),
+                            *SLOW_GRID, "--out", str(out), "--json"],
+                           capture_output=True, text=True, check=True)
+    assert json.loads(rerun.stdout)["reused"] >= 1
+    assert out.read_bytes() == uninterrupted
+
+
+def test_a_cut_last_line_is_recomputed(tmp_path, capsys):
+    config, out = _config(tmp_path), tmp_path / "t.csv"
+    args = ["sweep", config, "--vary", "patches.0.start=0.0,0.08", "--modes", "2",
+            "--out", out, "--json"]
+    assert _cli(args, capsys)[0] == 0
+    complete = out.read_bytes()
+    out.write_bytes(complete[:-7])  # as if killed while writing the last row
+    code, stdout, _ = _cli(args, capsys)
+    assert code == 0 and json.loads(stdout)["computed"] == 1
+    assert out.read_bytes() == complete
+
+
+# ---------------------------------------------------------------- Dask
+
+
+def test_dask_local_cluster_gives_the_local_table(tmp_path, capsys):
+    distributed = pytest.importorskip("distributed")
+    config = _config(tmp_path)
+    args = ["sweep", config, "--vary", "patches.0.start=0,0.08,0.05", "--vary",
+            "beam.thickness=0.002,0.0025", "--modes", "3"]
+    local = tmp_path / "local.csv"
+    assert _cli(args + ["--out", local, "--workers", "1"], capsys)[0] == 0
+    remote = tmp_path / "dask.csv"
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        code, stdout, err = _cli(args + ["--out", remote, "--scheduler",
+                                         cluster.scheduler_address, "--json"], capsys)
+    assert code == 0, err
+    assert json.loads(stdout)["computed"] == 6
+    assert remote.read_bytes() == local.read_bytes()
+
+
+def test_unreachable_scheduler_is_one_line(tmp_path, capsys):
+    pytest.importorskip("distributed")
+    code, _, err = _cli(["sweep", _config(tmp_path), "--vary", "beam.thickness=0.002",
+                         "--out", tmp_path / "t.csv", "--scheduler", "not-an-address"],
+                        capsys)
+    assert code == 2 and "--scheduler" in err and err.count("\n") == 1
