@@ -13,7 +13,7 @@ import platform
 import tempfile
 from pathlib import Path
 
-from . import core, fitting, large, lqg, reduction, tuning
+from . import core, fitting, large, lqg, reduction, sweep, tuning
 
 TARGETS = {
     "numpy_over_lambdify_loop_at_1e5": (">=", 10.0),
@@ -34,6 +34,7 @@ TARGETS = {
     "fit_4_terms_max_modulus_error": ("<=", 0.06),
     "fit_4_terms_max_loss_factor_error": ("<=", 0.20),
     "lqg_design_and_full_check_s": ("<", 0.5),
+    "sweep_2_over_1_workers": (">=", 1.7),
 }
 
 
@@ -49,7 +50,7 @@ def main(argv=None) -> int:
                 ("large_mesh", large.large_mesh_modes), ("large_reduce", large.cli_reduce_4000),
                 ("lqg", lqg.lqg_times),
                 ("tuning", tuning.tuning_times), ("reproduce", tuning.reproduce_time),
-                ("ghm_fit", fitting.ghm_fit_times)]
+                ("ghm_fit", fitting.ghm_fit_times), ("sweep", sweep.sweep_throughput)]
     for name, fn in sections:
         print(f"== {name}", flush=True)
         figures = fn()
