@@ -64,6 +64,8 @@ RELEASE_DT_S = 1e-4
 #: Bumped when a change of this module changes the numbers of a point.
 POINT_FORMAT_VERSION = 1
 STATUS_OK = "ok"
+#: Seconds to wait for the Dask scheduler to answer.
+SCHEDULER_TIMEOUT_S = 20
 #: Exit code of a sweep interrupted by a signal: 128 + the signal number.
 INTERRUPT_EXIT_BASE = 128
 
@@ -394,8 +396,7 @@ class SweepSettings:
     n_modes : int
         Retained modes ``N``.
     q : tuple of float or None
-        LQR state weight: one value (for every state) or ``2 N`` diagonal entries;
-        ``None``: no control.
+        LQR state weight: the ``2 N`` diagonal entries; ``None``: no control.
     r : float or None
         LQR voltage weight (voltage in units of 100 V).
     release_deflection_m : float
@@ -417,8 +418,7 @@ class SweepSettings:
 
     def q_diagonal(self) -> np.ndarray:
         """The ``2 N`` diagonal entries of ``Q``."""
-        n = 2 * self.n_modes
-        return np.full(n, self.q[0]) if len(self.q) == 1 else np.array(self.q, dtype=float)
+        return np.array(self.q, dtype=float)
 
 
 def make_settings(n_modes: int = 4, q=None, r=None,
@@ -453,7 +453,8 @@ def make_settings(n_modes: int = 4, q=None, r=None,
         if len(values) not in (1, 2 * n_modes):
             raise ModelError(f"q: needs 1 or {2 * n_modes} values (2 per retained mode), "
                              f"got {len(values)}")
-        q = tuple(values)
+        # One spelling per weight, so that equal weights give equal point keys.
+        q = tuple(values * (2 * n_modes) if len(values) == 1 else values)
         r = number("r", r, positive=True)
     return SweepSettings(n_modes, q, r, float(release_deflection_m), backend)
 
@@ -810,7 +811,7 @@ class _DaskEngine:
                 from None
         self.address = address
         try:
-            self.client = Client(address, timeout="20s")
+            self.client = Client(address, timeout=f"{SCHEDULER_TIMEOUT_S}s")
         except (OSError, TimeoutError, ValueError) as exc:
             raise EngineError(f"--scheduler: cannot connect to {address} ({exc})") from None
 
@@ -899,16 +900,15 @@ def run_sweep(doc: dict, variations, settings: SweepSettings, out: str | Path,
     bar.step(reused)
     try:
         if jobs:
-            with _open_for_append(path, header) as table:
-                engine = _DaskEngine(scheduler) if scheduler else _LocalEngine(workers)
-                with engine:
-                    for key, result in engine.run(jobs, settings):
-                        row = format_row(values_of[key], result, key, settings)
-                        table.write(_csv_line(row))
-                        table.flush()
-                        os.fsync(table.fileno())
-                        rows[key] = row
-                        bar.step(todo[key])
+            engine = _DaskEngine(scheduler) if scheduler else _LocalEngine(workers)
+            with engine, _open_for_append(path, header) as table:
+                for key, result in engine.run(jobs, settings):
+                    row = format_row(values_of[key], result, key, settings)
+                    table.write(_csv_line(row))
+                    table.flush()
+                    os.fsync(table.fileno())
+                    rows[key] = row
+                    bar.step(todo[key])
     finally:
         bar.close()
     ordered = [rows[k] for k in keys]

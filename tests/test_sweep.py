@@ -209,7 +209,7 @@ def test_closed_loop_matches_acld_lqr_and_weights_file(tmp_path, capsys):
         assert abs(float(row["peak_voltage_v"]) / expected - 1) < 1e-9
     # The same weights from a JSON file give the same points (same keys, same bytes).
     weights = tmp_path / "w.json"
-    weights.write_text(json.dumps({"q": [1.0] * 8, "r": 0.02}))
+    weights.write_text(json.dumps({"q": 1, "r": 0.02}))
     out2 = tmp_path / "lqr2.csv"
     assert _cli(["sweep", config, "--vary", "patches.0.start=0.12,0.16", "--vary",
                  "patches.0.piezo.thickness=0.0005", "--weights", weights, "--out", out2],
