@@ -156,3 +156,13 @@ def test_a_box_of_invalid_designs_says_why(tmp_path, capsys):
                  "--population", "2"])
     err = capsys.readouterr().err
     assert code == 2 and "no design in the box" in err and "element boundary" in err
+
+
+def test_toml_snippet_round_trips_through_tomllib():
+    from acld.optimise import toml_snippet
+
+    doc = tomllib.loads(BEAM)
+    text = toml_snippet(doc, ["beam.thickness", "patches.1.piezo.thickness"], "a comment")
+    assert text.startswith("# a comment\n")
+    # Reference: Python's own TOML parser reads back exactly the tables written.
+    assert tomllib.loads(text) == {"beam": doc["beam"], "patches": doc["patches"]}

@@ -359,3 +359,19 @@ def test_unreachable_scheduler_is_one_line(tmp_path, capsys):
                          "--out", tmp_path / "t.csv", "--scheduler", "not-an-address"],
                         capsys)
     assert code == 2 and "--scheduler" in err and err.count("\n") == 1
+
+
+def test_integer_keys_stay_integers_and_bad_values_fail_as_points(tmp_path, capsys):
+    config, out = _config(tmp_path), tmp_path / "mesh.csv"
+    code, stdout, _ = _cli(["sweep", config, "--vary", "mesh.elements=12,24,12.5,-6",
+                            "--modes", "2", "--out", out, "--json"], capsys)
+    assert code == 0 and json.loads(stdout)["failed"] == 2
+    rows = _rows(out)
+    assert [r["mesh.elements"] for r in rows] == ["12", "24", "12.5", "-6"]
+    assert [r["status"] for r in rows[:2]] == ["ok", "ok"]
+    assert rows[2]["status"].startswith("mesh.elements: must be an integer")
+    assert rows[3]["status"] == "mesh.elements: must be >= 1 (got -6)"
+    # Refining a conforming mesh lowers the first frequency (Hermite elements converge
+    # from above), by little: under 0.1% from 12 to 24 elements.
+    f12, f24 = float(rows[0]["f1_hz"]), float(rows[1]["f1_hz"])
+    assert 0 < (f12 - f24) / f24 < 1e-3
