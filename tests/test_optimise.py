@@ -107,6 +107,28 @@ def test_first_mode_damping_beats_a_fine_sweep_of_the_box(tmp_path, capsys):
 
 
 @pytest.mark.slow
+def test_placement_beats_a_sweep_of_continuous_positions(tmp_path, capsys):
+    # The mesh conforms to the patch edges, so any start is a design; the sweep's points
+    # (every 7 mm) are off the 0.03 m element grid but one.
+    config = tmp_path / "beam.toml"
+    config.write_text(BEAM)
+    table = tmp_path / "placement.csv"
+    assert main(["sweep", str(config), "--vary", "patches.0.start=0.01:0.08:11", "--q", "1",
+                 "--r", "0.01", "--out", str(table), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["failed"] == 0
+    rows = list(csv.DictReader(io.StringIO(table.read_text())))
+    # 0.5 mm actuators (250 V rating) need about 120 V here: the rating does not bind.
+    assert all(float(r["peak_voltage_v"]) < 250 for r in rows)
+    best = max(float(r["zeta_cl1"]) for r in rows)
+    code = main(["optimise", str(config), "--vary", "patches.0.start=0.01:0.08",
+                 "--objective", "first_mode_damping", "--generations", "2",
+                 "--population", "4", "--polish", "10", "--workers", "2", "--json"])
+    assert code == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["value"] <= -best and result["figures"]["zeta_cl1"] >= best
+
+
+@pytest.mark.slow
 def test_tuned_cost_beats_the_grid_it_searches():
     doc = loads_document(BEAM)
     settings = make_optimise_settings("tuned_cost", tune_evaluations=12, generations=2,
@@ -148,14 +170,14 @@ def test_unknown_objective_and_bad_boxes_are_errors(tmp_path, capsys):
 
 
 def test_a_box_of_invalid_designs_says_why(tmp_path, capsys):
-    # 0.01-0.02 m: no start in it lies on the 0.03 m element boundaries of this mesh.
+    # Starts of 0.13-0.15 m put the 0.06 m first patch over the second one (0.15-0.18 m).
     config = tmp_path / "beam.toml"
     config.write_text(BEAM)
-    code = main(["optimise", str(config), "--vary", "patches.0.start=0.01:0.02",
+    code = main(["optimise", str(config), "--vary", "patches.0.start=0.13:0.15",
                  "--objective", "first_mode_damping", "--generations", "0",
                  "--population", "2"])
     err = capsys.readouterr().err
-    assert code == 2 and "no design in the box" in err and "element boundary" in err
+    assert code == 2 and "no design in the box" in err and "overlaps" in err
 
 
 def test_toml_snippet_round_trips_through_tomllib():

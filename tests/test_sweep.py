@@ -152,23 +152,25 @@ def test_optional_absent_key_is_accepted(tmp_path, capsys):
 
 
 def test_modes_match_single_acld_modes_runs_and_bad_points_fail_with_status(tmp_path, capsys):
-    # Two GHM terms; the first patch moved to the root, to mid-span, off the mesh
-    # (0.05 m is not a multiple of 0.02 m) and past the second patch (overlap).
+    # Two GHM terms; the first patch moved to the root, to mid-span, off the 0.02 m
+    # element grid (the mesh conforms), past the second patch (overlap) and past the tip.
     config = _config(tmp_path)
     out = tmp_path / "modes.csv"
-    code, stdout, _ = _cli(["sweep", config, "--vary", "patches.0.start=0,0.08,0.05,0.14",
-                            "--modes", "3", "--out", out, "--json"], capsys)
+    code, stdout, _ = _cli(["sweep", config, "--vary",
+                            "patches.0.start=0,0.08,0.05,0.14,0.22", "--modes", "3",
+                            "--out", out, "--json"], capsys)
     assert code == 0
     summary = json.loads(stdout)
-    assert summary == {"points": 4, "computed": 4, "reused": 0, "failed": 2, "out": str(out)}
+    assert summary == {"points": 5, "computed": 5, "reused": 0, "failed": 2, "out": str(out)}
     rows = _rows(out)
-    assert [r["patches.0.start"] for r in rows] == ["0.0", "0.08", "0.05", "0.14"]
-    assert "not on an element boundary" in rows[2]["status"]
+    assert [r["patches.0.start"] for r in rows] == ["0.0", "0.08", "0.05", "0.14", "0.22"]
     assert "overlaps" in rows[3]["status"]
-    assert rows[2]["f1_hz"] == "" and rows[3]["zeta1"] == ""
-    for row, start in zip(rows[:2], ("0.0", "0.08")):
+    assert "must lie inside the beam" in rows[4]["status"]
+    assert rows[3]["f1_hz"] == "" and rows[4]["zeta1"] == ""
+    for row in rows[:3]:
         assert row["status"] == "ok"
         # Reference: `acld modes` on the same design written out by hand.
+        start = row["patches.0.start"]
         single = tmp_path / f"single{start}.toml"
         single.write_text(config.read_text().replace("start = 0.04", f"start = {start}"))
         _, text, _ = _cli(["modes", single, "--modes", "3", "--json"], capsys)
