@@ -24,8 +24,8 @@ Objectives (:data:`OBJECTIVES`):
     (``acld.objectives.make_problem`` then ``acld.tune.tune_casadi`` with a small
     evaluation budget): the design that is best once its controller is tuned.
 
-Until patch edges may fall anywhere (the conforming mesh), a position off an element
-boundary is an invalid design (inf), like any other design the validation rejects.
+A design the validation rejects (a patch past the tip or over another) or whose model
+fails is worth ``inf``; the search goes on around it.
 """
 
 from __future__ import annotations

@@ -7,24 +7,21 @@ import tempfile
 import time
 from pathlib import Path
 
+from acld.pool import WorkerPool
 from acld.sweep import Variation, make_settings, paper_document, run_sweep
 
-#: Structure 1's beam and patch on a 16-element mesh (element 16.35 mm), so the
-#: two-element-long patch can sit at 10 positions; times 10 piezo thicknesses.
-ELEMENTS = 16
-STARTS = 10
-THICKNESSES = 10
+#: Structure 1 (its beam, patch and 8-element mesh, which conforms to the patch edges)
+#: with the patch start moved over 100 positions from near the root to near the tip.
+POINTS = 100
+FIRST_START_M, LAST_START_M = 0.01, 0.19
 
 
 def placement_sweep_grid() -> tuple[dict, list]:
     """The base document and the 100-point grid of the benchmark."""
     doc = paper_document("structure1")
-    doc["mesh"]["elements"] = ELEMENTS
-    element = doc["beam"]["length"] / ELEMENTS
-    starts = tuple(k * element for k in range(1, STARTS + 1))
-    thicknesses = tuple(4e-4 + 6e-4 * i / (THICKNESSES - 1) for i in range(THICKNESSES))
-    return doc, [Variation("patches.0.start", starts),
-                 Variation("patches.0.piezo.thickness", thicknesses)]
+    step = (LAST_START_M - FIRST_START_M) / (POINTS - 1)
+    starts = tuple(FIRST_START_M + i * step for i in range(POINTS))
+    return doc, [Variation("patches.0.start", starts)]
 
 
 def sweep_throughput(repeats: int = 2) -> dict:
@@ -49,7 +46,29 @@ def sweep_throughput(repeats: int = 2) -> dict:
         out[f"sweep_{workers}_worker_points_per_s"] = summary.points / seconds
     out["sweep_2_over_1_workers"] = best[1] / best[2]
     out["sweep_tables_identical"] = float(tables[1] == tables[2])
+    out["cpu_burn_2_over_1_workers"] = _machine_ceiling(repeats)
     return out
+
+
+def _burn(count: int) -> int:
+    total = 0
+    for i in range(count):
+        total += i * i
+    return total
+
+
+def _machine_ceiling(repeats: int) -> float:
+    """The speed-up 2 workers get on this machine right now for pure CPU work (no
+    memory, no I/O, no model): the ceiling against which to read the sweep's ratio
+    on a shared machine."""
+    best = {1: float("inf"), 2: float("inf")}
+    for _ in range(repeats):
+        for workers in (1, 2):
+            start = time.perf_counter()
+            with WorkerPool(workers) as pool:
+                pool.map(_burn, [200_000] * 100)
+            best[workers] = min(best[workers], time.perf_counter() - start)
+    return best[1] / best[2]
 
 if __name__ == "__main__":
     for key, value in sweep_throughput().items():
