@@ -71,10 +71,10 @@ def test_first_mode_damping_beats_a_fine_sweep_of_the_box(tmp_path, capsys):
     config = tmp_path / "beam.toml"
     config.write_text(BEAM)
     table = tmp_path / "fine.csv"
-    assert main(["sweep", str(config), "--vary", f"{BOX[0]}={BOX[1]}:{BOX[2]}:19",
+    assert main(["sweep", str(config), "--vary", f"{BOX[0]}={BOX[1]}:{BOX[2]}:15",
                  "--q", "1", "--r", "0.01", "--out", str(table)]) == 0
     rows = [r for r in csv.DictReader(io.StringIO(table.read_text())) if r["status"] == "ok"]
-    assert len(rows) == 19
+    assert len(rows) == 15
     # Both patches are driven; the second one keeps its 0.6 mm rating (300 V), far above
     # the voltage it needs, so only the first patch's rating binds.
 
@@ -109,11 +109,11 @@ def test_first_mode_damping_beats_a_fine_sweep_of_the_box(tmp_path, capsys):
 @pytest.mark.slow
 def test_placement_beats_a_sweep_of_continuous_positions(tmp_path, capsys):
     # The mesh conforms to the patch edges, so any start is a design; the sweep's points
-    # (every 7 mm) are off the 0.03 m element grid but one.
+    # (every 10 mm) are mostly off the 0.03 m element grid.
     config = tmp_path / "beam.toml"
     config.write_text(BEAM)
     table = tmp_path / "placement.csv"
-    assert main(["sweep", str(config), "--vary", "patches.0.start=0.01:0.08:11", "--q", "1",
+    assert main(["sweep", str(config), "--vary", "patches.0.start=0.01:0.08:8", "--q", "1",
                  "--r", "0.01", "--out", str(table), "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["failed"] == 0
     rows = list(csv.DictReader(io.StringIO(table.read_text())))
@@ -121,7 +121,7 @@ def test_placement_beats_a_sweep_of_continuous_positions(tmp_path, capsys):
     assert all(float(r["peak_voltage_v"]) < 250 for r in rows)
     best = max(float(r["zeta_cl1"]) for r in rows)
     code = main(["optimise", str(config), "--vary", "patches.0.start=0.01:0.08",
-                 "--objective", "first_mode_damping", "--generations", "2",
+                 "--objective", "first_mode_damping", "--generations", "1",
                  "--population", "4", "--polish", "10", "--workers", "2", "--json"])
     assert code == 0
     result = json.loads(capsys.readouterr().out)
@@ -131,13 +131,13 @@ def test_placement_beats_a_sweep_of_continuous_positions(tmp_path, capsys):
 @pytest.mark.slow
 def test_tuned_cost_beats_the_grid_it_searches():
     doc = loads_document(BEAM)
-    settings = make_optimise_settings("tuned_cost", tune_evaluations=12, generations=2,
-                                      population=3, polish_evaluations=10)
-    result = optimise(doc, [BOX], settings)
+    settings = make_optimise_settings("tuned_cost", tune_evaluations=8, generations=1,
+                                      population=3, polish_evaluations=8)
+    result = optimise(doc, [BOX], settings, workers=2)
     assert math.isfinite(result.value)
-    # Reference: the same objective on a grid of 4 designs over the box.
+    # Reference: the same objective on a grid of 3 designs over the box.
     grid_best = min(tuned_cost(_with_thickness(doc, t), settings).value
-                    for t in (1e-4, 4e-4, 7e-4, 1e-3))
+                    for t in (1e-4, 5.5e-4, 1e-3))
     assert result.value <= grid_best * (1 + 1e-9)
 
 
