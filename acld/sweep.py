@@ -775,13 +775,19 @@ class _Progress:
             sys.stderr.flush()
 
 
+def _ignore_interrupt() -> None:
+    # Ctrl-C reaches the whole process group: the parent alone handles it (it stops the
+    # workers), so that no worker prints a traceback of its own.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 class _LocalEngine:
     """The points on a :class:`acld.pool.WorkerPool` living for the whole run."""
 
     def __init__(self, workers: int):
         from .pool import WorkerPool
 
-        self.pool = WorkerPool(workers)
+        self.pool = WorkerPool(workers, initializer=_ignore_interrupt)
 
     def run(self, jobs, settings):
         futures = {self.pool.submit(evaluate_point, doc, settings): key for key, doc in jobs}

@@ -377,3 +377,31 @@ def test_integer_keys_stay_integers_and_bad_values_fail_as_points(tmp_path, caps
     # from above), by little: under 0.1% from 12 to 24 elements.
     f12, f24 = float(rows[0]["f1_hz"]), float(rows[1]["f1_hz"])
     assert 0 < (f12 - f24) / f24 < 1e-3
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="/proc")
+def test_ctrl_c_to_the_process_group_is_one_line(tmp_path):
+    # A terminal's Ctrl-C reaches the parent and its workers alike: only the parent
+    # speaks, and the rows kept resume like any other.
+    config, out = _slow_config(tmp_path), tmp_path / "t.csv"
+    proc = subprocess.Popen([sys.executable, "-m", "acld.cli", "sweep", str(config),
+                             *SLOW_GRID, "--out", str(out), "--workers", "2"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    _wait_for_rows(out, 1, proc)
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + signal.SIGINT
+    assert err.startswith("acld: interrupted") and err.count("\n") == 1
+
+
+def test_the_local_engine_does_not_import_dask(tmp_path):
+    config = _config(tmp_path)
+    code = ("import sys; from acld.cli import main; "
+            f"main(['sweep', {str(config)!r}, '--vary', 'beam.thickness=0.002', '--modes', "
+            f"'2', '--out', {str(tmp_path / 't.csv')!r}]); "
+            "print(sorted(m for m in ('dask', 'distributed') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout
+    assert out.strip().endswith("[]")
