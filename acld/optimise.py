@@ -38,8 +38,8 @@ import numpy as np
 
 from .checks import integer, one_of, seed as check_seed
 from .errors import ModelError
-from .sweep import (RELEASE_DEFLECTION_M, PointResult, apply_values, check_key, config_key,
-                    evaluate_point, make_settings, one_line, value_at)
+from .sweep import (POINT_FAILURES, RELEASE_DEFLECTION_M, PointResult, apply_values,
+                    check_key, config_key, evaluate_point, make_settings, one_line, value_at)
 
 #: Weight of the squared relative voltage excess in ``first_mode_damping``.
 VOLTAGE_PENALTY = 100.0
@@ -214,7 +214,7 @@ def tuned_cost(doc: dict, settings: OptimiseSettings) -> DesignEvaluation:
                              backend=settings.backend).reduced
         result = tune_casadi(make_problem(model), max_evaluations=settings.tune_evaluations,
                              seed=settings.seed)
-    except Exception as exc:  # an invalid design is a point of inf, never a stop
+    except POINT_FAILURES as exc:  # an invalid design is a point of inf, never a stop
         return DesignEvaluation(math.inf, one_line(exc))
     if not math.isfinite(result.value):
         return DesignEvaluation(math.inf, "no stabilising tuned weights found")

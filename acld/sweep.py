@@ -64,6 +64,9 @@ RELEASE_DT_S = 1e-4
 #: Bumped when a change of this module changes the numbers of a point.
 POINT_FORMAT_VERSION = 1
 STATUS_OK = "ok"
+#: What a point's own failure raises (bad values, a model or a solver that fails); any
+#: other exception is a fault of the code and stops the sweep.
+POINT_FAILURES = (AcldError, ArithmeticError, ValueError, np.linalg.LinAlgError, MemoryError)
 #: Seconds to wait for the Dask scheduler to answer.
 SCHEDULER_TIMEOUT_S = 20
 #: Exit code of a sweep interrupted by a signal: 128 + the signal number.
@@ -215,8 +218,11 @@ def check_key(doc: dict, key: str, value) -> None:
     try:
         parse_config(probe)
     except ConfigError as exc:
-        if exc.key == config_key(key) and exc.rule.startswith("unknown key"):
-            raise ConfigError(key, f"unknown key path ({exc.rule})") from None
+        # The key itself, or a table made on the way to it, is not in the schema.
+        ours = config_key(key)
+        if exc.rule.startswith("unknown key") and (exc.key == ours
+                                                   or ours.startswith(exc.key + ".")):
+            raise ConfigError(key, f"unknown key path ({exc.key}: {exc.rule})") from None
 
 
 def value_at(doc: dict, key: str):
@@ -605,7 +611,7 @@ def evaluate_point(doc: dict, settings: SweepSettings) -> PointResult:
                            tuple(map(float, modes.damping_ratios)), tuple(map(float, zeta)),
                            tuple(map(float, peaks)),
                            tuple(p.piezo.voltage_rating_v for p in config.patches))
-    except Exception as exc:  # a bad point is a row with its error, never a stop
+    except POINT_FAILURES as exc:  # a bad point is a row with its error, never a stop
         return PointResult(one_line(exc) or type(exc).__name__)
 
 
@@ -618,7 +624,8 @@ def _evaluate_point_one_thread(doc: dict, settings: SweepSettings) -> PointResul
 
 
 def point_key(doc: dict, settings: SweepSettings) -> str:
-    """A hash of a point's resolved document and the run settings (16 hex digits).
+    """A hash of a point's resolved document, the run settings and the versions of acld
+    and of this module's numbers (16 hex digits).
 
     Parameters
     ----------
@@ -626,7 +633,9 @@ def point_key(doc: dict, settings: SweepSettings) -> str:
         The point's resolved raw TOML document.
     settings : SweepSettings
     """
-    text = json.dumps({"version": POINT_FORMAT_VERSION, "config": doc,
+    from . import __version__
+
+    text = json.dumps({"version": POINT_FORMAT_VERSION, "acld": __version__, "config": doc,
                        "settings": asdict(settings)}, sort_keys=True, default=str)
     return hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
 
@@ -798,6 +807,9 @@ class _LocalEngine:
                 raise EngineError("a worker process died (killed or out of memory); the "
                                   "finished rows are kept, rerun the same command to "
                                   "compute the rest") from None
+            except Exception as exc:  # not a point failure: a fault of the code
+                raise EngineError(f"a point raised {one_line(exc)}; the finished rows are "
+                                  f"kept") from exc
 
     def __enter__(self):
         return self

@@ -130,6 +130,8 @@ def test_grid_is_the_full_product_last_key_fastest():
     ("beam.colour", "unknown key path"),
     ("patches.0.piezo", "holds a table"),
     ("patches.0.viscoelastic.ghm.5.omega", "ghm has 2 entries"),
+    ("solver.tolerance", "solver: unknown key"),
+    ("beam.support.stiffness", "beam.support: unknown key"),
 ])
 def test_unknown_key_is_one_line_before_any_work(tmp_path, capsys, key, match):
     config = _config(tmp_path)
