@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import math
 import time
+from contextlib import nullcontext
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -389,18 +390,12 @@ def optimise(doc: dict, bounds, settings: OptimiseSettings,
     box = [(lo, hi) for _, lo, hi in bounds]
     start = time.perf_counter()
     with threadpool_limits(1):
-        pool = WorkerPool(workers) if workers > 1 else None
-        try:
+        with WorkerPool(workers) if workers > 1 else nullcontext() as pool:
+            # tol=0: the whole budget of generations is spent (no early stop).
             search = differential_evolution(
                 problem, box, seed=settings.seed, maxiter=settings.generations,
                 popsize=settings.population, polish=False, updating="deferred",
                 workers=pool.map if pool else 1, init="latinhypercube", tol=0.0)
-        except BaseException:
-            if pool:
-                pool.terminate()
-            raise
-        if pool:
-            pool.close()
         evaluations = int(search.nfev)
         best_x, best_f = np.asarray(search.x, float), float(search.fun)
         if not math.isfinite(best_f):
@@ -408,7 +403,7 @@ def optimise(doc: dict, bounds, settings: OptimiseSettings,
             raise ModelError(f"optimise: no design in the box could be evaluated "
                              f"({evaluations} tried); e.g. at {_describe(problem, search.x)}:"
                              f" {first.status}")
-        if settings.polish_evaluations and len(box) >= 1:
+        if settings.polish_evaluations:
             polish = minimize(problem, best_x, method="Nelder-Mead", bounds=box,
                               options={"maxfev": settings.polish_evaluations,
                                        "xatol": 1e-9 * max(hi - lo for lo, hi in box),
@@ -479,7 +474,8 @@ def toml_snippet(doc: dict, keys, comment: str = "") -> str:
     -------
     str
     """
-    tops = list(dict.fromkeys(k.split(".")[0] for k in keys))
+    touched = {k.split(".")[0] for k in keys}
+    tops = [top for top in doc if top in touched]  # in the document's order
     lines = [f"# {comment}"] if comment else []
     for top in tops:
         value = doc[top]
