@@ -870,7 +870,7 @@ def run_sweep(doc: dict, variations, settings: SweepSettings, out: str | Path,
     out : str or pathlib.Path
         The ``.csv`` table; an existing table of this sweep is resumed.
     workers : int, optional
-        Local processes (default: the available cores); ignored with ``scheduler``.
+        Local processes (default: the available cores); not with ``scheduler``.
     scheduler : str, optional
         ``tcp://HOST:PORT`` of a Dask scheduler: run the points there instead.
     progress : bool
@@ -895,6 +895,9 @@ def run_sweep(doc: dict, variations, settings: SweepSettings, out: str | Path,
         raise ModelError("--vary: give at least one KEY=...")
     for v in variations:
         check_key(doc, v.key, v.values[0])
+    if scheduler is not None and workers is not None:
+        raise ModelError("--workers: the Dask workers run the points with --scheduler; "
+                         "give one of --workers and --scheduler")
     if scheduler is None:
         workers = check_workers(available_cores() if workers is None else workers,
                                 "--workers")
