@@ -407,3 +407,18 @@ def test_the_local_engine_does_not_import_dask(tmp_path):
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout
     assert out.strip().endswith("[]")
+
+
+def test_placement_sweep_of_structure1_reproduces_table2(tmp_path, capsys):
+    from acld.paper import TABLE2_FULL_HZ
+
+    # Moving structure 1's treatment two elements at a time gives structures 2 and 3
+    # (elements 5-6 and 7-8 of 8): the paper's Table 2 is the reference, column by column.
+    out = tmp_path / "placement.csv"
+    code, _, err = _cli(["sweep", "--paper", "structure1", "--vary",
+                         "patches.0.start=0.0654:0.1962:3", "--out", out], capsys)
+    assert code == 0, err
+    rows = _rows(out)
+    for row, name in zip(rows, ("structure1", "structure2", "structure3")):
+        ours = [float(row[f"f{i}_hz"]) for i in (1, 2, 3, 4)]
+        assert max(abs(o / p - 1) for o, p in zip(ours, TABLE2_FULL_HZ[name])) < 5e-4
