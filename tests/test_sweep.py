@@ -246,9 +246,10 @@ def test_a_foreign_file_is_not_overwritten(tmp_path, capsys):
 
 # ---------------------------------------------------------------- resume
 
-# 16 points with LQR: slow enough (about 0.2 s each) to interrupt partway.
+# 24 points with LQR: slow enough (about 0.2 s each here) to interrupt partway.
+SLOW_POINTS = 24
 SLOW_GRID = ["--vary", "patches.0.start=0.02,0.04,0.06,0.08", "--vary",
-             "patches.0.piezo.thickness=0.0003:0.0009:4", "--q", "1", "--r", "0.01"]
+             "patches.0.piezo.thickness=0.0003:0.0009:6", "--q", "1", "--r", "0.01"]
 
 
 def _slow_config(tmp_path: Path) -> Path:
@@ -298,12 +299,12 @@ def test_sigterm_then_rerun_gives_the_same_bytes(tmp_path, uninterrupted):
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 128 + signal.SIGTERM and "interrupted" in err
     kept = out.read_text().count("\n") - 1
-    assert 2 <= kept < 16
+    assert 2 <= kept < SLOW_POINTS
     rerun = subprocess.run([sys.executable, "-m", "acld.cli", "sweep", str(config),
                             *SLOW_GRID, "--out", str(out), "--json"],
                            capture_output=True, text=True, check=True)
     summary = json.loads(rerun.stdout)
-    assert summary["reused"] == kept and summary["computed"] == 16 - kept
+    assert summary["reused"] == kept and summary["computed"] == SLOW_POINTS - kept
     assert out.read_bytes() == uninterrupted
 
 
@@ -317,7 +318,7 @@ def test_killed_worker_is_reported_and_a_rerun_completes(tmp_path, uninterrupted
     os.kill(workers[0], signal.SIGKILL)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 2 and "worker process died" in err and err.count("\n") == 1
-    assert out.read_text().count("\n") - 1 < 16
+    assert out.read_text().count("\n") - 1 < SLOW_POINTS
     rerun = subprocess.run([sys.executable, "-m", "acld.cli", "sweep", str(config),
                             *SLOW_GRID, "--out", str(out), "--json"],
                            capture_output=True, text=True, check=True)
