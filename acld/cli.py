@@ -38,7 +38,8 @@ EXIT_TERMINATED = 128 + signal.SIGTERM
 
 #: What each command's ``--output`` names: a file with one of these endings, or a
 #: ``"folder"``; a command not listed writes a file of any name.
-OUTPUT_KINDS = {"reduce": MODEL_SUFFIXES, "reproduce": "folder", "lqg": (".npz",)}
+OUTPUT_KINDS = {"reduce": MODEL_SUFFIXES, "reproduce": "folder", "lqg": (".npz",),
+                "sweep": (".csv",)}
 #: Simulated time of ``acld lqr`` (s). A settling time longer than this prints as ``inf``
 #: (JSON ``null``): the paper's open loops (damping about 0.5%) need about 5 s.
 LQR_DURATION_S = 2.0
@@ -719,6 +720,131 @@ def _fit_ghm(args) -> int:
     return 0
 
 
+# -- sweep ----------------------------------------------------------------------------------
+
+def _design_arguments(p, vary_help: str) -> None:
+    """What ``sweep`` and ``optimise`` share: the beam, the varied keys, the LQR weights."""
+    from .sweep import make_settings
+    from .truncate import REFERENCE_VOLTAGE_V
+
+    _model_arguments(p)
+    p.add_argument("--vary", action="append", required=True, help=vary_help)
+    _modes_argument(p, "modes per design")
+    p.add_argument("--q", default=None,
+                   help="LQR Q diagonal on the scaled modal states: one value or one per "
+                        "state (-, >= 0)")
+    p.add_argument("--r", type=float, default=None,
+                   help=f"LQR R: weight of the voltage in units of V_ref = "
+                        f"{REFERENCE_VOLTAGE_V:g} V (-, > 0)")
+    p.add_argument("--weights", default=None,
+                   help='JSON file {"q": number or list, "r": number} instead of --q/--r')
+    p.add_argument("--release-deflection", type=float,
+                   default=_default(make_settings, "release_deflection_m"),
+                   help="tip deflection held by a tip load and released with the LQR on, "
+                        "for the peak voltage (m)")
+
+
+def _design_weights(args, default_q=None, default_r=None) -> tuple:
+    """``(q, r)`` from --weights or --q/--r (each ``None`` where not given)."""
+    from .sweep import load_weights
+
+    if args.weights is not None:
+        if args.q is not None or args.r is not None:
+            raise ConfigError("--weights", "give --weights or --q/--r, not both")
+        return load_weights(args.weights)
+    q = default_q if args.q is None else _weights(args.q, 2 * args.modes).tolist()
+    return q, default_r if args.r is None else args.r
+
+
+def _design_document(args) -> dict:
+    from .sweep import load_document, paper_document
+
+    if args.paper and args.config:
+        raise ConfigError("--paper", "give either CONFIG or --paper, not both")
+    if args.paper:
+        return paper_document(args.paper)
+    if not args.config:
+        raise ConfigError("CONFIG", "a configuration file or --paper NAME is required")
+    return load_document(args.config)
+
+
+def _sweep_arguments(p) -> None:
+    _design_arguments(p, "KEY=START:STOP:NUM (NUM evenly spaced values) or KEY=v1,v2,...; "
+                         "KEY a dotted key (patches.0.start, beam.thickness, ...); "
+                         "several make a full grid, the last varying fastest")
+    p.add_argument("--output", "--out", dest="output", required=True,
+                   help="the table (.csv); a table of the same sweep is resumed")
+    p.add_argument("--workers", type=int, default=None,
+                   help="local processes (-; default: the available cores)")
+    p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                   help="run the points on this Dask scheduler instead")
+    _json_argument(p)
+
+
+def _sweep(args) -> int:
+    from .sweep import make_settings, parse_vary, run_sweep
+
+    variations = [parse_vary(v) for v in args.vary]
+    q, r = _design_weights(args)
+    settings = make_settings(args.modes, q, r, args.release_deflection, args.backend)
+    doc = _design_document(args)
+    summary = run_sweep(doc, variations, settings, args.output, workers=args.workers,
+                        scheduler=args.scheduler, progress=not args.json)
+    if args.json:
+        _print_json(summary.as_dict())
+        return 0
+    print(f"wrote {summary.out}: {summary.points} points ({summary.computed} computed, "
+          f"{summary.reused} reused, {summary.failed} failed)")
+    return 0
+
+
+# -- optimise -------------------------------------------------------------------------------
+
+def _optimise_arguments(p) -> None:
+    from .optimise import DEFAULT_Q, DEFAULT_R, OBJECTIVES, make_optimise_settings
+
+    _design_arguments(p, "KEY=LOW:HIGH, KEY a dotted key of a number (patches.0.start, "
+                         "patches.0.length, patches.0.piezo.thickness, ...); several: a box")
+    p.add_argument("--objective", required=True, choices=tuple(OBJECTIVES),
+                   help="; ".join(f"{o.name}: {o.description}" for o in OBJECTIVES.values())
+                   + f" (fixed weights default to Q = {DEFAULT_Q:g}, R = {DEFAULT_R:g})")
+    for flag, parameter, text in (
+            ("--seed", "seed", "seed of the differential evolution (-, integer >= 0)"),
+            ("--generations", "generations", "differential evolution generations after "
+                                             "the initial population (-)"),
+            ("--population", "population", "population per optimised key (-)"),
+            ("--polish", "polish_evaluations", "Nelder-Mead polish evaluations (-, 0: none)"),
+            ("--tune-evaluations", "tune_evaluations", "tuned_cost: CasADi evaluations "
+                                                       "per design (-)")):
+        p.add_argument(flag, type=int, default=_default(make_optimise_settings, parameter),
+                       help=text)
+    p.add_argument("--workers", type=int, default=None,
+                   help="processes evaluating each generation (-; default: 1)")
+    _json_argument(p)
+
+
+def _optimise(args) -> int:
+    from .optimise import DEFAULT_Q, DEFAULT_R, make_optimise_settings, optimise
+    from .sweep import parse_bounds
+
+    bounds = [parse_bounds(v) for v in args.vary]
+    q, r = _design_weights(args, DEFAULT_Q, DEFAULT_R)
+    settings = make_optimise_settings(
+        args.objective, args.modes, q, r, args.release_deflection,
+        tune_evaluations=args.tune_evaluations, seed=args.seed, generations=args.generations,
+        population=args.population, polish_evaluations=args.polish, backend=args.backend)
+    doc = _design_document(args)
+    result = optimise(doc, bounds, settings, workers=args.workers)
+    if args.json:
+        _print_json(result.as_dict())
+        return 0
+    print(f"best {result.objective} = {result.value:.6g} after {result.evaluations} designs "
+          f"in {result.seconds:.1f} s: "
+          + ", ".join(f"{k} = {v:.6g}" for k, v in result.x.items()), file=sys.stderr)
+    print(result.snippet, end="")
+    return 0
+
+
 #: The commands: name -> (one-line help, function adding its arguments, function running it).
 COMMANDS = {
     "modes": ("natural frequencies and damping ratios", _modes_arguments, _modes),
@@ -732,6 +858,10 @@ COMMANDS = {
     "table2": ("the paper's Table 2 against this model", _table2_arguments, _table2),
     "fit-ghm": ("fit GHM terms to measured complex modulus data (CSV)", _fit_ghm_arguments,
                 _fit_ghm),
+    "sweep": ("a grid of designs: modes [and LQR] per point, a resumable CSV",
+              _sweep_arguments, _sweep),
+    "optimise": ("optimise patch placement, length, thicknesses for a named objective",
+                 _optimise_arguments, _optimise),
 }
 
 

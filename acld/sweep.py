@@ -39,7 +39,6 @@ import json
 import math
 import os
 import re
-import signal
 import sys
 import tomllib
 from concurrent.futures import as_completed
@@ -69,8 +68,6 @@ STATUS_OK = "ok"
 POINT_FAILURES = (AcldError, ArithmeticError, ValueError, np.linalg.LinAlgError, MemoryError)
 #: Seconds to wait for the Dask scheduler to answer.
 SCHEDULER_TIMEOUT_S = 20
-#: Exit code of a sweep interrupted by a signal: 128 + the signal number.
-INTERRUPT_EXIT_BASE = 128
 
 
 class EngineError(AcldError):
@@ -597,7 +594,7 @@ def evaluate_point(doc: dict, settings: SweepSettings) -> PointResult:
     try:
         config = parse_config(doc, source="sweep point")
         if not settings.control:
-            modes = full_modes(build_model(config, backend=settings.backend)).first(n)
+            modes = full_modes(build_model(config, backend=settings.backend), n).first(n)
             return PointResult(STATUS_OK, tuple(map(float, modes.frequencies_hz)),
                                tuple(map(float, modes.damping_ratios)))
         reduction = reduce_model(config, n_modes=n, backend=settings.backend)
@@ -723,12 +720,12 @@ def read_table(path: Path, header: list[str]) -> dict:
     try:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
-        raise OutputError(f"--out: {path} exists and cannot be read as a table ({exc})") \
+        raise OutputError(f"--output: {path} exists and cannot be read as a table ({exc})") \
             from None
     complete = text[:text.rfind("\n") + 1]
     rows = list(csv.reader(io.StringIO(complete)))
     if not rows or rows[0] != header:
-        raise OutputError(f"--out: {path} exists and is not this sweep's table (its columns "
+        raise OutputError(f"--output: {path} exists and is not this sweep's table (its columns "
                           f"differ); remove it or choose another file")
     return {row[-1]: row for row in rows[1:] if len(row) == len(header)}
 
@@ -784,19 +781,13 @@ class _Progress:
             sys.stderr.flush()
 
 
-def _ignore_interrupt() -> None:
-    # Ctrl-C reaches the whole process group: the parent alone handles it (it stops the
-    # workers), so that no worker prints a traceback of its own.
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
 class _LocalEngine:
     """The points on a :class:`acld.pool.WorkerPool` living for the whole run."""
 
     def __init__(self, workers: int):
         from .pool import WorkerPool
 
-        self.pool = WorkerPool(workers, initializer=_ignore_interrupt)
+        self.pool = WorkerPool(workers)
 
     def run(self, jobs, settings):
         futures = {self.pool.submit(evaluate_point, doc, settings): key for key, doc in jobs}
@@ -889,7 +880,7 @@ def run_sweep(doc: dict, variations, settings: SweepSettings, out: str | Path,
     """
     from .pool import available_cores, check_workers
 
-    path = check_output_path(out, "--out", suffixes=(".csv",))
+    path = check_output_path(out, "--output", suffixes=(".csv",))
     variations = list(variations)
     if not variations:
         raise ModelError("--vary: give at least one KEY=...")
@@ -934,7 +925,7 @@ def run_sweep(doc: dict, variations, settings: SweepSettings, out: str | Path,
         bar.close()
     ordered = [rows[k] for k in keys]
     write_atomic(path, lambda f: f.write(b"".join(map(_csv_line, [header] + ordered))),
-                 "--out")
+                 "--output")
     failed = sum(row[-2] != STATUS_OK for row in ordered)
     return SweepSummary(len(points), len(points) - reused, reused, failed, str(path))
 
@@ -953,31 +944,3 @@ def _open_for_append(path: Path, header: list[str]):
         f.truncate(data.rfind(b"\n") + 1)
         f.seek(0, os.SEEK_END)
         yield f
-
-
-class Interrupted(KeyboardInterrupt):
-    """SIGTERM received: raised in the main thread so that the workers are stopped.
-
-    Parameters
-    ----------
-    signum : int
-        The signal.
-    """
-
-    def __init__(self, signum: int):
-        super().__init__(signum)
-        self.signum = signum
-
-
-@contextmanager
-def sigterm_interrupts():
-    """Within this block SIGTERM raises :class:`Interrupted` (as Ctrl-C raises
-    ``KeyboardInterrupt``), so the pool's workers are terminated on the way out."""
-    def handler(signum, frame):
-        raise Interrupted(signum)
-
-    previous = signal.signal(signal.SIGTERM, handler)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)

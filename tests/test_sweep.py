@@ -179,7 +179,9 @@ def test_modes_match_single_acld_modes_runs_and_bad_points_fail_with_status(tmp_
         ref = json.loads(text)
         got_f = [float(row[f"f{i}_hz"]) for i in (1, 2, 3)]
         got_z = [float(row[f"zeta{i}"]) for i in (1, 2, 3)]
-        assert got_f == ref["frequencies_hz"] and got_z == ref["damping_ratios"]
+        # The same computation, in a one-BLAS-thread worker: equal to the last digit or two.
+        assert np.allclose(got_f, ref["frequencies_hz"], rtol=1e-12, atol=0)
+        assert np.allclose(got_z, ref["damping_ratios"], rtol=1e-9, atol=0)
 
 
 def test_closed_loop_matches_acld_lqr_and_weights_file(tmp_path, capsys):
@@ -246,10 +248,11 @@ def test_a_foreign_file_is_not_overwritten(tmp_path, capsys):
 
 # ---------------------------------------------------------------- resume
 
-# 24 points with LQR: slow enough (about 0.2 s each here) to interrupt partway.
-SLOW_POINTS = 24
-SLOW_GRID = ["--vary", "patches.0.start=0.02,0.04,0.06,0.08", "--vary",
-             "patches.0.piezo.thickness=0.0003:0.0009:6", "--q", "1", "--r", "0.01"]
+# 48 points with LQR (20-200 ms each here): many times the signal's latency, to be
+# interrupted partway.
+SLOW_POINTS = 48
+SLOW_GRID = ["--vary", "patches.0.start=0.02:0.12:6", "--vary",
+             "patches.0.piezo.thickness=0.0003:0.0009:8", "--q", "1", "--r", "0.01"]
 
 
 def _slow_config(tmp_path: Path) -> Path:
@@ -297,7 +300,7 @@ def test_sigterm_then_rerun_gives_the_same_bytes(tmp_path, uninterrupted):
     _wait_for_rows(out, 2, proc)
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 128 + signal.SIGTERM and "interrupted" in err
+    assert proc.returncode == 128 + signal.SIGTERM and err == "acld: terminated\n"
     kept = out.read_text().count("\n") - 1
     assert 2 <= kept < SLOW_POINTS
     rerun = subprocess.run([sys.executable, "-m", "acld.cli", "sweep", str(config),
