@@ -64,7 +64,6 @@ d31 = -1.75e-10
 BOX = ("patches.0.piezo.thickness", 1e-4, 1e-3)
 
 
-@pytest.mark.slow
 def test_first_mode_damping_beats_a_fine_sweep_of_the_box(tmp_path, capsys):
     # A thinner actuator damps more for the same R but its rating (0.5 kV/mm times the
     # thickness) falls faster than the voltage it needs: the best design is inside the box.
@@ -106,7 +105,6 @@ def test_first_mode_damping_beats_a_fine_sweep_of_the_box(tmp_path, capsys):
     assert point.closed_loop_damping[0] == figures["zeta_cl1"]
 
 
-@pytest.mark.slow
 def test_placement_beats_a_sweep_of_continuous_positions(tmp_path, capsys):
     # The mesh conforms to the patch edges, so any start is a design; the sweep's points
     # (every 10 mm) are mostly off the 0.03 m element grid.
@@ -128,7 +126,6 @@ def test_placement_beats_a_sweep_of_continuous_positions(tmp_path, capsys):
     assert result["value"] <= -best and result["figures"]["zeta_cl1"] >= best
 
 
-@pytest.mark.slow
 def test_tuned_cost_beats_the_grid_it_searches():
     doc = loads_document(BEAM)
     settings = make_optimise_settings("tuned_cost", tune_evaluations=8, generations=1,

@@ -20,6 +20,12 @@ from acld.cli import main
 from acld.errors import ModelError
 from acld.sweep import Variation, grid, parse_bounds, parse_vary
 
+from . import test_signals
+from .test_signals import _live_in_group
+
+#: Process groups a test starts; whatever of them a failed test leaves is killed.
+groups = test_signals.groups
+
 # A beam the paper never printed: two patches, two GHM terms, 12 elements of 0.02 m.
 TWO_TERMS = """
 [beam]
@@ -259,10 +265,21 @@ def _slow_config(tmp_path: Path) -> Path:
     return _config(tmp_path, "slow.toml", extra="")
 
 
-def _sweep_process(config, out, workers):
-    return subprocess.Popen([sys.executable, "-m", "acld.cli", "sweep", str(config),
+def _sweep_process(config, out, workers, groups=None):
+    proc = subprocess.Popen([sys.executable, "-m", "acld.cli", "sweep", str(config),
                              *SLOW_GRID, "--out", str(out), "--workers", str(workers)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    if groups is not None:
+        groups.append(proc.pid)  # its own group: whatever a failed test leaves is killed
+    return proc
+
+
+def _assert_nothing_left(proc) -> None:
+    deadline = time.monotonic() + 10
+    while _live_in_group(proc.pid) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert _live_in_group(proc.pid) == [], "worker processes left after the run stopped"
 
 
 def _wait_for_rows(path: Path, rows: int, proc, timeout: float = 120.0) -> None:
@@ -293,14 +310,16 @@ def uninterrupted(tmp_path_factory):
     return out.read_bytes()
 
 
+@pytest.mark.slow  # signals and clusters: `make test-slow`
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="/proc")
-def test_sigterm_then_rerun_gives_the_same_bytes(tmp_path, uninterrupted):
+def test_sigterm_then_rerun_gives_the_same_bytes(tmp_path, uninterrupted, groups):
     config, out = _slow_config(tmp_path), tmp_path / "t.csv"
-    proc = _sweep_process(config, out, 2)
+    proc = _sweep_process(config, out, 2, groups)
     _wait_for_rows(out, 2, proc)
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 128 + signal.SIGTERM and err == "acld: terminated\n"
+    _assert_nothing_left(proc)
     kept = out.read_text().count("\n") - 1
     assert 2 <= kept < SLOW_POINTS
     rerun = subprocess.run([sys.executable, "-m", "acld.cli", "sweep", str(config),
@@ -311,16 +330,18 @@ def test_sigterm_then_rerun_gives_the_same_bytes(tmp_path, uninterrupted):
     assert out.read_bytes() == uninterrupted
 
 
+@pytest.mark.slow  # signals and clusters: `make test-slow`
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="/proc")
-def test_killed_worker_is_reported_and_a_rerun_completes(tmp_path, uninterrupted):
+def test_killed_worker_is_reported_and_a_rerun_completes(tmp_path, uninterrupted, groups):
     config, out = _slow_config(tmp_path), tmp_path / "t.csv"
-    proc = _sweep_process(config, out, 2)
+    proc = _sweep_process(config, out, 2, groups)
     _wait_for_rows(out, 1, proc)
     workers = _children(proc.pid)
     assert workers, "no pool workers found"
     os.kill(workers[0], signal.SIGKILL)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 2 and "worker process died" in err and err.count("\n") == 1
+    _assert_nothing_left(proc)
     assert out.read_text().count("\n") - 1 < SLOW_POINTS
     rerun = subprocess.run([sys.executable, "-m", "acld.cli", "sweep", str(config),
                             *SLOW_GRID, "--out", str(out), "--json"],
@@ -344,6 +365,7 @@ def test_a_cut_last_line_is_recomputed(tmp_path, capsys):
 # ---------------------------------------------------------------- Dask
 
 
+@pytest.mark.slow  # signals and clusters: `make test-slow`
 def test_dask_local_cluster_gives_the_local_table(tmp_path, capsys):
     distributed = pytest.importorskip("distributed")
     config = _config(tmp_path)
@@ -385,8 +407,9 @@ def test_integer_keys_stay_integers_and_bad_values_fail_as_points(tmp_path, caps
     assert 0 < (f12 - f24) / f24 < 1e-3
 
 
+@pytest.mark.slow  # signals and clusters: `make test-slow`
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="/proc")
-def test_ctrl_c_to_the_process_group_is_one_line(tmp_path):
+def test_ctrl_c_to_the_process_group_is_one_line(tmp_path, groups):
     # A terminal's Ctrl-C reaches the parent and its workers alike: only the parent
     # speaks, and the rows kept resume like any other.
     config, out = _slow_config(tmp_path), tmp_path / "t.csv"
@@ -395,11 +418,12 @@ def test_ctrl_c_to_the_process_group_is_one_line(tmp_path):
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    groups.append(proc.pid)
     _wait_for_rows(out, 1, proc)
     os.killpg(proc.pid, signal.SIGINT)
     _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 128 + signal.SIGINT
-    assert err.startswith("acld: interrupted") and err.count("\n") == 1
+    assert proc.returncode == 128 + signal.SIGINT and err == "acld: interrupted\n"
+    _assert_nothing_left(proc)
 
 
 def test_the_local_engine_does_not_import_dask(tmp_path):
