@@ -389,6 +389,9 @@ def optimise(doc: dict, bounds, settings: OptimiseSettings,
     problem = DesignProblem(doc, [b[0] for b in bounds], settings)
     box = [(lo, hi) for _, lo, hi in bounds]
     start = time.perf_counter()
+    # Imported before the workers fork, so that they inherit them (see acld.sweep).
+    from . import control, objectives, pipeline, simulate, tune  # noqa: F401
+
     with threadpool_limits(1):
         with WorkerPool(workers) if workers > 1 else nullcontext() as pool:
             # tol=0: the whole budget of generations is spent (no early stop).

@@ -785,6 +785,9 @@ class _LocalEngine:
     """The points on a :class:`acld.pool.WorkerPool` living for the whole run."""
 
     def __init__(self, workers: int):
+        # Imported here, before the workers fork, so that each worker inherits them
+        # instead of importing them on its first point (about 0.2 s each).
+        from . import control, pipeline, simulate  # noqa: F401
         from .pool import WorkerPool
 
         self.pool = WorkerPool(workers)
