@@ -51,7 +51,7 @@ from pathlib import Path
 import numpy as np
 
 from .checks import integer, number
-from .config import PAPER_CONFIGS, parse_config
+from .config import parse_config
 from .errors import AcldError, ConfigError, ModelError, OutputError
 from .files import check_output_path, write_atomic
 
@@ -81,6 +81,10 @@ class EngineError(AcldError):
 def load_document(path: str | Path) -> dict:
     """Read a TOML configuration as the raw dict the sweep varies.
 
+    The file gets every check :func:`acld.config.load_config` makes (a readable, small,
+    UTF-8 TOML file whose configuration is valid), so the base design of a sweep is a
+    valid one.
+
     Parameters
     ----------
     path : str or pathlib.Path
@@ -92,31 +96,12 @@ def load_document(path: str | Path) -> dict:
     Raises
     ------
     ConfigError
-        If the file is missing or not TOML.
+        As :func:`acld.config.load_config`.
     """
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigError(str(path), "file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(str(path), f"cannot be read ({exc})") from None
-    return loads_document(text, str(path))
+    from .config import load_config
 
-
-def loads_document(text: str, source: str = "<string>") -> dict:
-    """Parse TOML text into the raw dict the sweep varies.
-
-    Parameters
-    ----------
-    text : str
-    source : str
-        Where it came from, for messages.
-    """
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(source, f"is not valid TOML ({exc})") from None
+    load_config(path)
+    return tomllib.loads(Path(path).read_text(encoding="utf-8"))
 
 
 def paper_document(name: str) -> dict:
@@ -126,11 +111,11 @@ def paper_document(name: str) -> dict:
     ----------
     name : {"bare", "structure1", "structure2", "structure3"}
     """
-    if name not in PAPER_CONFIGS:
-        raise ConfigError("--paper", f"unknown configuration {name!r} "
-                                     f"(choose from {', '.join(PAPER_CONFIGS)})")
+    from .config import paper_config
+
+    paper_config(name)  # the name's check, and the beam's
     text = resources.files("acld.data").joinpath(f"{name}.toml").read_text(encoding="utf-8")
-    return loads_document(text, f"paper:{name}")
+    return tomllib.loads(text)
 
 
 def config_key(key: str) -> str:

@@ -15,7 +15,7 @@ from acld.config import DEFAULT_MAX_FIELD_V_PER_M
 from acld.errors import ModelError
 from acld.optimise import (VOLTAGE_PENALTY, get_objective, make_optimise_settings, optimise,
                            tuned_cost)
-from acld.sweep import loads_document, evaluate_point, make_settings
+from acld.sweep import evaluate_point, make_settings
 
 # Two patches (elements 2-4 and 6 of an 8-element 0.24 m beam), one GHM term each.
 BEAM = """
@@ -127,7 +127,7 @@ def test_placement_beats_a_sweep_of_continuous_positions(tmp_path, capsys):
 
 
 def test_tuned_cost_beats_the_grid_it_searches():
-    doc = loads_document(BEAM)
+    doc = tomllib.loads(BEAM)
     settings = make_optimise_settings("tuned_cost", tune_evaluations=8, generations=1,
                                       population=3, polish_evaluations=8)
     result = optimise(doc, [BOX], settings, workers=2)
@@ -145,7 +145,7 @@ def _with_thickness(doc, thickness):
 
 
 def test_workers_do_not_change_the_result():
-    doc = loads_document(BEAM)
+    doc = tomllib.loads(BEAM)
     settings = make_optimise_settings(generations=1, population=3, polish_evaluations=0)
     one = optimise(doc, [BOX], settings, workers=1)
     two = optimise(doc, [BOX], settings, workers=2)
