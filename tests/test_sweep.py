@@ -450,3 +450,33 @@ def test_placement_sweep_of_structure1_reproduces_table2(tmp_path, capsys):
     for row, name in zip(rows, ("structure1", "structure2", "structure3")):
         ours = [float(row[f"f{i}_hz"]) for i in (1, 2, 3, 4)]
         assert max(abs(o / p - 1) for o, p in zip(ours, TABLE2_FULL_HZ[name])) < 5e-4
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="a pseudo-terminal")
+def test_progress_bar_only_on_a_terminal(tmp_path):
+    import pty
+
+    config = _config(tmp_path)
+    args = [sys.executable, "-m", "acld.cli", "sweep", str(config), "--vary",
+            "beam.thickness=0.002,0.0025,0.003", "--modes", "2"]
+    leader, follower = pty.openpty()
+    try:
+        proc = subprocess.run(args + ["--output", str(tmp_path / "a.csv")],
+                              stdout=subprocess.PIPE, stderr=follower, timeout=120)
+        os.close(follower)
+        drawn = b""
+        while True:
+            try:
+                chunk = os.read(leader, 4096)
+            except OSError:  # the terminal's other end is closed: all read
+                break
+            if not chunk:
+                break
+            drawn += chunk
+    finally:
+        os.close(leader)
+    assert proc.returncode == 0
+    assert b"3/3 points" in drawn and b"\r[" in drawn
+    piped = subprocess.run(args + ["--output", str(tmp_path / "b.csv")],
+                           capture_output=True, timeout=120)
+    assert piped.returncode == 0 and piped.stderr == b""
