@@ -66,6 +66,9 @@ STATUS_OK = "ok"
 #: What a point's own failure raises (bad values, a model or a solver that fails); any
 #: other exception is a fault of the code and stops the sweep.
 POINT_FAILURES = (AcldError, ArithmeticError, ValueError, np.linalg.LinAlgError, MemoryError)
+#: Most points a grid may have: far beyond a useful sweep, so that a typing slip
+#: (``:1000000000``) is refused instead of exhausting memory.
+MAX_POINTS = 1_000_000
 #: Seconds to wait for the Dask scheduler to answer.
 SCHEDULER_TIMEOUT_S = 20
 
@@ -322,7 +325,7 @@ def parse_vary(text: str, option: str = "--vary") -> Variation:
             raise ModelError(f"{name}: must be START:STOP:NUM or v1,v2,... (got {spec!r})")
         start, stop = (float(_parse_number(name, p)) for p in parts[:2])
         count = _parse_number(f"{name} NUM", parts[2])
-        count = integer(f"{name} NUM", count, minimum=1)
+        count = integer(f"{name} NUM", count, minimum=1, maximum=MAX_POINTS)
         values = tuple(float(v) for v in np.linspace(start, stop, count))
     else:
         values = tuple(_parse_number(name, v) for v in spec.split(","))
@@ -366,6 +369,9 @@ def grid(variations) -> list[dict]:
         ``{dotted key: value}`` per point, in grid order.
     """
     keys = [v.key for v in variations]
+    size = math.prod(len(v.values) for v in variations)
+    if size > MAX_POINTS:
+        raise ModelError(f"--vary: the grid has {size} points, more than {MAX_POINTS}")
     if len(set(keys)) != len(keys):
         dup = next(k for k in keys if keys.count(k) > 1)
         raise ModelError(f"--vary {dup}: given more than once")

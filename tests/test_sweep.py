@@ -128,6 +128,11 @@ def test_grid_is_the_full_product_last_key_fastest():
     assert points == [{"a": a, "b": b} for a in (1, 2) for b in (10, 20, 30)]
     with pytest.raises(ModelError, match="more than once"):
         grid([Variation("a", (1,)), Variation("a", (2,))])
+    # 2000 x 2000 points: refused before any is made.
+    with pytest.raises(ModelError, match="4000000 points, more than 1000000"):
+        grid([parse_vary("a=0:1:2000"), parse_vary("b=0:1:2000")])
+    with pytest.raises(ModelError, match="NUM: must be <= 1000000"):
+        parse_vary("a=0:1:1000000000")
 
 
 @pytest.mark.parametrize("key, match", [
