@@ -44,6 +44,10 @@ from .sweep import (POINT_FAILURES, RELEASE_DEFLECTION_M, PointResult, apply_val
 
 #: Weight of the squared relative voltage excess in ``first_mode_damping``.
 VOLTAGE_PENALTY = 100.0
+#: Bounds on the search budget, far beyond a useful one, so that a typing slip is refused.
+MAX_GENERATIONS = 10_000
+MAX_POPULATION = 1_000
+MAX_EVALUATIONS = 1_000_000
 #: Default fixed weights of ``first_mode_damping`` (those of ``acld lqr``).
 DEFAULT_Q = 1.0
 DEFAULT_R = 0.01
@@ -129,10 +133,15 @@ def make_optimise_settings(objective: str = "first_mode_damping", n_modes: int =
     sweep = make_settings(n_modes, q, r, release_deflection_m, backend)
     return OptimiseSettings(objective, sweep.n_modes, sweep.q, sweep.r,
                             sweep.release_deflection_m,
-                            integer("--tune-evaluations", tune_evaluations, minimum=1),
-                            check_seed(seed), integer("--generations", generations, minimum=0),
-                            integer("--population", population, minimum=2),
-                            integer("--polish", polish_evaluations, minimum=0), backend)
+                            integer("--tune-evaluations", tune_evaluations, minimum=1,
+                                    maximum=MAX_EVALUATIONS),
+                            check_seed(seed),
+                            integer("--generations", generations, minimum=0,
+                                    maximum=MAX_GENERATIONS),
+                            integer("--population", population, minimum=2,
+                                    maximum=MAX_POPULATION),
+                            integer("--polish", polish_evaluations, minimum=0,
+                                    maximum=MAX_EVALUATIONS), backend)
 
 
 @dataclass(frozen=True)
