@@ -1,30 +1,62 @@
-"""Stage: control. LQR (paper section 4.1) with SciPy or CasADi solving the Riccati equation.
+"""Stage: control. LQR (paper section 4.1) with SciPy, SLICOT or CasADi behind the Riccati
+equation, and the CasADi building blocks whose derivatives the tuner uses.
 
 ``J = 1/2 int (x^T Q x + u^T R u) dt``, ``u = -K x``, ``K = R^-1 B^T S`` with ``S`` the
 stabilising solution of ``A^T S + S A - S B R^-1 B^T S + Q = 0``. :func:`lqr` follows
-python-control: it returns ``(K, S, E)``, ``E`` the closed-loop eigenvalues.
+python-control: it returns ``(K, S, E)``, ``E`` the closed-loop eigenvalues, and
+``method=None`` tries the optional fast backend (SLICOT, ``slycot``) and falls back to
+SciPy.
 
-``method="scipy"`` calls ``scipy.linalg.solve_continuous_are``. ``method="casadi"`` solves
-the CARE as a root-finding problem (Newton on the upper triangle of ``S``), started from
-the Lyapunov solution of the open loop when ``A`` is stable (Kleinman's start, which
-converges to the stabilising root) and from SciPy's solution otherwise; derivatives with
-respect to the weights then follow from the implicit function theorem (see
-``acld.tune``). The CasADi function is built once per problem size and reused.
+``method="scipy"``
+    ``scipy.linalg.solve_continuous_are`` (QZ on the extended pencil, balanced).
+``method="slycot"``
+    SLICOT's ``SB02MD`` (Schur vectors of the Hamiltonian) through ``slycot``; an
+    optional dependency (``pip install acld[fast]``): asking for it without ``slycot``
+    raises.
+``method="casadi"``
+    The CasADi function :func:`care_function`: the value from an ordered real Schur form
+    of the Hamiltonian (Laub's method, our own code, not SciPy's CARE), the derivative
+    from the implicit function theorem. Differentiating the CARE in ``(A, B, Q, R)``::
+
+        A_cl^T dS + dS A_cl + dQ + K^T dR K + dA^T S + S dA - S dB K - K^T dB^T S = 0
+
+    with ``A_cl = A - B K``: one Lyapunov equation per direction. The reverse (adjoint)
+    mode used for a gradient solves one Lyapunov equation ``A_cl L + L A_cl^T + Sbar = 0``
+    for any number of weights: ``Qbar = L``, ``Rbar = K L K^T``, ``Abar = 2 S L``,
+    ``Bbar = -2 S L K^T``. Unlike a Newton rootfinder on the ``n(n+1)/2`` entries of
+    ``S`` (what this module used before: 22 s to build at 40 states, unfinished at 80),
+    this costs one Schur form and one Lyapunov solve at any size.
+
+:func:`lyapunov_function` and :func:`min_damping_function` are the two other blocks of
+the tuning objectives, with derivatives by the same argument (a Lyapunov adjoint, and
+first-order eigenvalue perturbation ``d lambda = y^H dA x``).
 """
 
 from __future__ import annotations
 
+import importlib.util
 from functools import lru_cache
 
 import numpy as np
 import scipy.linalg as sla
 
-from .errors import ModelError, NumericalError
+from .checks import one_of
+from .errors import AcldError, ModelError, NumericalError
 from .modal import oscillatory_indices
 
-METHODS = ("scipy", "casadi")
+METHODS = ("scipy", "slycot", "casadi")
 #: Relative CARE residual above which a solution is rejected.
 RESIDUAL_TOLERANCE = 1e-8
+
+
+def slycot_available() -> bool:
+    """Whether the optional SLICOT backend (``slycot``) can be imported."""
+    return importlib.util.find_spec("slycot") is not None
+
+
+def default_method() -> str:
+    """The backend ``method=None`` picks: ``"slycot"`` where installed, else ``"scipy"``."""
+    return "slycot" if slycot_available() else "scipy"
 
 
 def _matrix(name: str, value, shape: tuple[int, int]) -> np.ndarray:
@@ -34,6 +66,13 @@ def _matrix(name: str, value, shape: tuple[int, int]) -> np.ndarray:
     if not np.all(np.isfinite(m)):
         raise ModelError(f"{name}: must be finite")
     return m
+
+
+def _smallest_eigenvalue(m: np.ndarray) -> float:
+    # A diagonal weight (the common case) needs no eigen-solve.
+    if np.count_nonzero(m - np.diag(np.diagonal(m))) == 0:
+        return float(np.diagonal(m).min())
+    return float(np.linalg.eigvalsh(m).min())
 
 
 def validate_weights(q, r, n_states: int, n_inputs: int) -> tuple[np.ndarray, np.ndarray]:
@@ -61,10 +100,10 @@ def validate_weights(q, r, n_states: int, n_inputs: int) -> tuple[np.ndarray, np
     for name, m in (("Q", q), ("R", r)):
         if np.max(np.abs(m - m.T)) > 1e-12 * max(np.max(np.abs(m)), 1e-300):
             raise ModelError(f"{name}: must be symmetric")
-    q_min = np.linalg.eigvalsh(q).min()
+    q_min = _smallest_eigenvalue(q)
     if q_min < -1e-12 * max(np.max(np.abs(q)), 1e-300):
         raise ModelError(f"Q: must be positive semi-definite (smallest eigenvalue {q_min:.3g})")
-    r_min = np.linalg.eigvalsh(r).min()
+    r_min = _smallest_eigenvalue(r)
     if r_min <= 0:
         raise ModelError(f"R: must be positive definite (smallest eigenvalue {r_min:.3g})")
     return q, r
@@ -83,7 +122,9 @@ def care_residual(a, b, q, r, s) -> float:
     float
         ``||A^T S + S A - S B R^-1 B^T S + Q|| / (||Q|| + 2 ||A|| ||S||)``.
     """
-    res = a.T @ s + s @ a - s @ b @ np.linalg.solve(r, b.T @ s) + q
+    sa = s @ a
+    sb = s @ b
+    res = sa.T + sa - sb @ np.linalg.solve(r, sb.T) + q
     scale = np.linalg.norm(q) + 2 * np.linalg.norm(a) * np.linalg.norm(s)
     return float(np.linalg.norm(res) / max(scale, 1e-300))
 
@@ -109,7 +150,94 @@ def _no_stabilising(a, b, detail: str) -> NumericalError:
     return NumericalError(f"Riccati: no stabilising solution ({detail}; {figures})")
 
 
-def lqr(a, b, q, r, method: str = "scipy"):
+def solve_care_schur(a, b, q, r) -> np.ndarray:
+    """Stabilising CARE solution by Laub's method (ordered real Schur form of the
+    Hamiltonian); the value behind :func:`care_function`.
+
+    Parameters
+    ----------
+    a, b, q, r : numpy.ndarray
+        ``(n, n), (n, m), (n, n), (m, m)``.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``S = U21 U11^-1`` from the Schur vectors ``[U11; U21]`` of the stable subspace.
+
+    Raises
+    ------
+    NumericalError
+        If the Hamiltonian has eigenvalues on the imaginary axis (no ``n``-dimensional
+        stable subspace) or ``U11`` is singular.
+    """
+    n = a.shape[0]
+    g = b @ np.linalg.solve(r, b.T)
+    h = np.block([[a, -g], [-q, -a.T]])
+    _, u, sdim = sla.schur(h, output="real", sort="lhp")
+    if sdim != n:
+        raise _no_stabilising(a, b, f"Schur: {sdim} of {n} Hamiltonian eigenvalues in the "
+                                    f"open left half-plane")
+    u11, u21 = u[:n, :n], u[n:, :n]
+    rcond = 1.0 / np.linalg.cond(u11)
+    if not rcond > 1e-12:
+        raise _no_stabilising(a, b, f"Schur: U11 singular (reciprocal condition {rcond:.2e})")
+    return np.linalg.solve(u11.T, u21.T).T
+
+
+def _solve_slycot(a, b, q, r):
+    try:
+        from slycot import sb02md, sb02mt
+    except ImportError:
+        raise ModelError("method: 'slycot' needs the optional package slycot "
+                         "(pip install 'acld[fast]')") from None
+    from slycot.exceptions import SlycotError
+
+    n, m = b.shape
+    # SB02MT/SB02MD overwrite their Fortran-ordered arguments: give them copies.
+    copy = lambda x: np.array(x, dtype=float, order="F")  # noqa: E731
+    try:
+        g = sb02mt(n, m, copy(b), copy(r))[-1]
+        s = sb02md(n, copy(a), g, copy(q), "C")[0]
+    except (SlycotError, ValueError, ArithmeticError) as exc:
+        text = " ".join(str(exc).split())
+        raise _no_stabilising(a, b, f"SLICOT SB02MD: {text}") from None
+    # (Its closed-loop spectrum, the stable Hamiltonian eigenvalues, comes back in single
+    # precision: lqr computes E itself.)
+    return s
+
+
+def solve_care(a, b, q, r, method: str | None = None):
+    """The bare CARE solve of :func:`lqr` (no argument checks, no residual check).
+
+    Parameters
+    ----------
+    a, b, q, r : numpy.ndarray
+        ``(n, n), (n, m), (n, n), (m, m)`` float arrays.
+    method : {None, "scipy", "slycot", "casadi"}
+        See :func:`lqr`.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``S``.
+
+    Raises
+    ------
+    NumericalError
+        Where the solver finds no stabilising solution.
+    """
+    method = default_method() if method is None else method
+    if method == "slycot":
+        return _solve_slycot(a, b, q, r)
+    if method == "casadi":
+        return solve_care_casadi(a, b, q, r)
+    try:
+        return sla.solve_continuous_are(a, b, q, r)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise _no_stabilising(a, b, f"SciPy: {exc}") from None
+
+
+def lqr(a, b, q, r, method: str | None = None):
     """Linear quadratic regulator.
 
     .. math:: J = \\frac{1}{2}\\int_0^\\infty (x^T Q x + u^T R u)\\,dt, \\quad u = -K x
@@ -124,8 +252,8 @@ def lqr(a, b, q, r, method: str = "scipy"):
         State weight, symmetric positive semi-definite.
     r : array_like or float, shape (m, m)
         Input weight, symmetric positive definite.
-    method : {"scipy", "casadi"}
-        Riccati solver.
+    method : {None, "scipy", "slycot", "casadi"}
+        Riccati solver; ``None``: :func:`default_method` (SLICOT where installed).
 
     Returns
     -------
@@ -139,11 +267,12 @@ def lqr(a, b, q, r, method: str = "scipy"):
     Raises
     ------
     ModelError
-        For invalid weights, shapes or method.
+        For invalid weights, shapes or method, or ``"slycot"`` without ``slycot``.
     NumericalError
         If the CARE has no stabilising solution (with the uncontrollable unstable
         eigenvalues), or the solution fails its residual or stability check.
     """
+    method = default_method() if method is None else one_of("method", method, METHODS)
     a = np.atleast_2d(np.asarray(a, dtype=float))
     n = a.shape[0]
     a = _matrix("A", a, (n, n))
@@ -151,85 +280,194 @@ def lqr(a, b, q, r, method: str = "scipy"):
     b = b.reshape(n, -1) if b.ndim < 2 else b
     b = _matrix("B", b, (n, b.shape[1]))
     q, r = validate_weights(q, r, n, b.shape[1])
-    if method == "scipy":
-        try:
-            s = sla.solve_continuous_are(a, b, q, r)
-        except (np.linalg.LinAlgError, ValueError) as exc:
-            raise _no_stabilising(a, b, f"SciPy: {exc}") from None
-    elif method == "casadi":
-        s = solve_care_casadi(a, b, q, r)
-    else:
-        raise ModelError(f"method: unknown {method!r} (choose from {', '.join(METHODS)})")
+    s = solve_care(a, b, q, r, method)
     s = 0.5 * (s + s.T)
     k = np.linalg.solve(r, b.T @ s)
-    e = np.linalg.eigvals(a - b @ k)
     residual = care_residual(a, b, q, r, s)
     if not np.all(np.isfinite(s)) or residual > RESIDUAL_TOLERANCE:
         raise _no_stabilising(a, b, f"{method}: relative residual {residual:.2e}")
+    e = np.linalg.eigvals(a - b @ k)
     if e.real.max() >= 0:
         raise _no_stabilising(a, b, f"{method}: closed loop not stable, "
                                     f"max Re(E) = {e.real.max():.4g}")
     return k, s, e
 
 
-@lru_cache(maxsize=16)
-def care_rootfinder(n: int, m: int):
-    """CasADi Newton rootfinder for the CARE of size ``(n, m)`` (built once, cached).
+# -- CasADi blocks -----------------------------------------------------------------------
 
-    Unknowns: the upper triangle of ``X = S / p_scale``; parameters: ``vec(A), vec(B),
-    vec(Q), vec(R), p_scale, t_scale``. The residual is divided by ``t_scale * p_scale``
-    (time scaled by a reference rate) so that its tolerance is relative.
-    """
+def _sym(m: np.ndarray) -> np.ndarray:
+    return 0.5 * (m + m.T)
+
+
+@lru_cache(maxsize=1)
+def _callback_class():
+    """The CasADi callback base classes, defined on first use (``import acld`` must not
+    import CasADi)."""
     import casadi as ca
 
-    iu = np.triu_indices(n)
-    x = ca.SX.sym("x", len(iu[0]))
-    a, b = ca.SX.sym("a", n, n), ca.SX.sym("b", n, m)
-    q, r = ca.SX.sym("q", n, n), ca.SX.sym("r", m, m)
-    p_scale, t_scale = ca.SX.sym("p_scale"), ca.SX.sym("t_scale")
-    s = _symmetric_from_upper(ca, x, n, iu) * p_scale
-    res = (a.T @ s + s @ a - s @ b @ ca.solve(r, b.T) @ s + q) / (t_scale * p_scale)
-    g = ca.vertcat(*[res[i, j] for i, j in zip(*iu)])
-    params = ca.vertcat(ca.vec(a), ca.vec(b), ca.vec(q), ca.vec(r), p_scale, t_scale)
-    return ca.rootfinder("care", "newton", {"x": x, "p": params, "g": g},
-                         {"abstol": 1e-13, "max_iter": 100, "error_on_fail": True})
+    class Numeric(ca.Callback):
+        """A numerical CasADi function of dense inputs, with a reverse-mode derivative
+        given by another :class:`Numeric`."""
+
+        def __init__(self, name, shapes_in, shapes_out, evaluate, reverse=None):
+            ca.Callback.__init__(self)
+            self.shapes_in, self.shapes_out = shapes_in, shapes_out
+            self.evaluate, self.reverse = evaluate, reverse
+            self.last_failure = None
+            self._keep = []  # CasADi holds callbacks weakly: keep derivatives alive
+            self.construct(name, {})
+
+        def get_n_in(self):
+            return len(self.shapes_in)
+
+        def get_n_out(self):
+            return len(self.shapes_out)
+
+        def get_sparsity_in(self, i):
+            return ca.Sparsity.dense(*self.shapes_in[i])
+
+        def get_sparsity_out(self, i):
+            return ca.Sparsity.dense(*self.shapes_out[i])
+
+        def eval(self, arg):
+            # An exception raised here would be printed by CasADi: a failure returns NaN
+            # and leaves the exception (with its figures) in ``last_failure``.
+            args = [np.asarray(x, dtype=float).reshape(s) for x, s in zip(arg, self.shapes_in)]
+            self.last_failure = None
+            try:
+                if not all(np.all(np.isfinite(x)) for x in args):
+                    raise NumericalError(f"{self.name()}: input not finite")
+                values = self.evaluate(*args)
+            except (AcldError, np.linalg.LinAlgError, ValueError) as exc:
+                self.last_failure = exc
+                values = [np.full(s, np.nan) for s in self.shapes_out]
+            return [ca.DM(np.asarray(v, dtype=float).reshape(s)) for v, s
+                    in zip(values, self.shapes_out)]
+
+        def has_reverse(self, nadj):
+            return self.reverse is not None and nadj == 1
+
+        def get_reverse(self, nadj, name, inames, onames, opts):
+            # Inputs: the nominal inputs, the nominal outputs, one seed per output;
+            # outputs: one sensitivity per input.
+            fn = Numeric(name, self.shapes_in + self.shapes_out + self.shapes_out,
+                         self.shapes_in, self.reverse)
+            self._keep.append(fn)
+            return fn
+
+    return Numeric
 
 
-def _symmetric_from_upper(ca, x, n, iu):
-    s = ca.SX.zeros(n, n)
-    for k, (i, j) in enumerate(zip(*iu)):
-        s[i, j] = x[k]
-        s[j, i] = x[k]
-    return s
+def _care_value(a, b, q, r):
+    return [solve_care_schur(a, b, _sym(q), _sym(r))]
 
 
-def kleinman_start(a, b, q, r) -> np.ndarray:
-    """A start from which Newton converges to the stabilising CARE root.
+def _care_reverse(a, b, q, r, s, s_bar):
+    k = np.linalg.solve(r, b.T @ s)
+    lam = sla.solve_continuous_lyapunov(a - b @ k, -_sym(s_bar))
+    sl = s @ lam
+    return [2 * sl, -2 * sl @ k.T, lam, k @ lam @ k.T]
+
+
+@lru_cache(maxsize=32)
+def care_function(n: int, m: int):
+    """CasADi function ``(A, B, Q, R) -> S``, the stabilising CARE solution, with an exact
+    reverse-mode derivative (module docstring). Built once per size and cached.
+
+    Parameters
+    ----------
+    n, m : int
+        States and inputs.
+
+    Returns
+    -------
+    casadi.Function
+        Returns NaN where no stabilising solution exists (:func:`solve_care_casadi` then
+        raises with the figures).
+    """
+    numeric = _callback_class()
+    return numeric(f"care_{n}_{m}", [(n, n), (n, m), (n, n), (m, m)], [(n, n)],
+                   _care_value, _care_reverse)
+
+
+def _lyapunov_value(a_cl, w):
+    return [sla.solve_continuous_lyapunov(a_cl.T, -_sym(w))]
+
+
+def _lyapunov_reverse(a_cl, w, p, p_bar):
+    lam = sla.solve_continuous_lyapunov(a_cl, -_sym(p_bar))
+    return [2 * p @ lam, lam]
+
+
+@lru_cache(maxsize=32)
+def lyapunov_function(n: int):
+    """CasADi function ``(A_cl, W) -> P`` solving ``A_cl^T P + P A_cl + W = 0`` (``W``
+    symmetric), with its adjoint: ``A_cl L + L A_cl^T + Pbar = 0``, ``Wbar = L``,
+    ``A_cl bar = 2 P L``.
+
+    Parameters
+    ----------
+    n : int
+        States.
+
+    Returns
+    -------
+    casadi.Function
+    """
+    numeric = _callback_class()
+    return numeric(f"lyapunov_{n}", [(n, n), (n, n)], [(n, n)], _lyapunov_value,
+                   _lyapunov_reverse)
+
+
+def _lowest_damped(a_cl):
+    lam, right = np.linalg.eig(a_cl)
+    osc = oscillatory_indices(lam)
+    if osc.size == 0:
+        raise ModelError("min damping: the closed loop has no oscillatory mode")
+    zeta = -lam[osc].real / np.abs(lam[osc])
+    return lam, right, osc[int(np.argmin(zeta))]
+
+
+def _min_damping_value(a_cl):
+    lam, _, i = _lowest_damped(a_cl)
+    return [-lam[i].real / abs(lam[i])]
+
+
+def _min_damping_reverse(a_cl, zeta, zeta_bar):
+    lam, right, i = _lowest_damped(a_cl)
+    left = np.linalg.inv(right)  # rows: left eigenvectors with left @ right = I
+    g = np.outer(left[i], right[:, i])  # d lambda / d A_cl (entrywise)
+    sigma, omega, mag = lam[i].real, lam[i].imag, abs(lam[i])
+    d_zeta = (-omega**2 * g.real + sigma * omega * g.imag) / mag**3
+    return [float(np.asarray(zeta_bar).ravel()[0]) * d_zeta]
+
+
+@lru_cache(maxsize=32)
+def min_damping_function(n: int):
+    """CasADi function ``A_cl -> min_k zeta_k``, the lowest damping ratio of the
+    oscillatory eigenvalues, with its derivative from ``d lambda = y^H dA x``.
+
+    Parameters
+    ----------
+    n : int
+        States.
+
+    Returns
+    -------
+    casadi.Function
+    """
+    numeric = _callback_class()
+    return numeric(f"min_damping_{n}", [(n, n)], [(1, 1)], _min_damping_value,
+                   _min_damping_reverse)
+
+
+def solve_care_casadi(a, b, q, r) -> np.ndarray:
+    """Solve the CARE by evaluating :func:`care_function`.
 
     Parameters
     ----------
     a, b, q, r : numpy.ndarray
         The CARE's matrices.
-
-    The open-loop Lyapunov solution ``A^T S + S A + Q = 0`` when ``A`` is stable (the
-    first step of Kleinman's iteration with ``K = 0``); otherwise SciPy's solution.
-    """
-    if np.linalg.eigvals(a).real.max() < 0:
-        return sla.solve_continuous_lyapunov(a.T, -q)
-    try:
-        return sla.solve_continuous_are(a, b, q, r)
-    except (np.linalg.LinAlgError, ValueError) as exc:
-        raise _no_stabilising(a, b, f"no stabilising start: {exc}") from None
-
-
-def solve_care_casadi(a, b, q, r, start: np.ndarray | None = None) -> np.ndarray:
-    """Solve the CARE with the cached CasADi rootfinder.
-
-    Parameters
-    ----------
-    a, b, q, r : numpy.ndarray
-    start : numpy.ndarray, optional
-        Initial ``S``; default :func:`kleinman_start`.
 
     Returns
     -------
@@ -239,24 +477,17 @@ def solve_care_casadi(a, b, q, r, start: np.ndarray | None = None) -> np.ndarray
     Raises
     ------
     NumericalError
-        If Newton does not converge.
+        If the Hamiltonian's stable subspace does not give a solution.
     """
     n, m = b.shape
-    s0 = kleinman_start(a, b, q, r) if start is None else start
-    p_scale = max(float(np.max(np.abs(s0))), 1e-300)
-    t_scale = max(float(np.max(np.abs(np.linalg.eigvals(a)))), 1e-300)
-    iu = np.triu_indices(n)
-    params = np.concatenate([a.ravel("F"), b.ravel("F"), q.ravel("F"), r.ravel("F"),
-                             [p_scale, t_scale]])
-    solver = care_rootfinder(n, m)
-    try:
-        x = np.asarray(solver(s0[iu] / p_scale, params)).ravel()
-    except RuntimeError as exc:
-        raise _no_stabilising(a, b, f"CasADi Newton failed: {str(exc).splitlines()[0]}") \
-            from None
-    s = np.zeros((n, n))
-    s[iu] = x * p_scale
-    return s + np.triu(s, 1).T
+    function = care_function(n, m)
+    s = np.asarray(function(a, b, q, r))
+    if not np.all(np.isfinite(s)):
+        failure = function.last_failure
+        if isinstance(failure, NumericalError):
+            raise failure
+        raise _no_stabilising(a, b, f"CasADi: {failure or 'solution not finite'}")
+    return s
 
 
 def closed_loop_modes(eigenvalues: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -266,46 +497,128 @@ def closed_loop_modes(eigenvalues: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     Parameters
     ----------
     eigenvalues : array_like of complex
+        Closed-loop eigenvalues (rad/s).
     """
     lam = np.asarray(eigenvalues)[oscillatory_indices(eigenvalues)]
     return np.abs(lam) / (2 * np.pi), -lam.real / np.abs(lam)
 
 
-def design_lqr(model, q, r, method: str = "scipy"):
-    """LQR on a :class:`~acld.truncate.ReducedModel` with its documented scaling.
+def diagonal_weights(model, q, r) -> tuple[np.ndarray, np.ndarray]:
+    """``(Q, R)`` as matrices from the forms :func:`design_lqr` accepts.
 
-    ``Q`` weighs the model's (scaled) modal states and ``R`` the voltage in units of
-    ``model.voltage_scale`` (100 V by default), so ``Q = I`` and ``R = 1`` mean "1 mm of
-    modal tip displacement costs as much as 100 V".
+    Parameters
+    ----------
+    model : ReducedModel
+        Gives the sizes (``n_states``, ``n_voltages``).
+    q : array_like
+        ``(n, n)`` matrix, the ``n`` diagonal entries, or one number for ``Q = q I``.
+    r : array_like
+        ``(m, m)`` matrix, the ``m`` diagonal entries (one per voltage), or one number
+        for ``R = r I``.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+
+    Raises
+    ------
+    ModelError
+        If a length does not match the model, or a diagonal entry is out of range.
+    """
+    n, m = model.n_states, model.n_voltages
+    out = []
+    for name, w, size, minimum in (("Q", q, n, "must be >= 0"), ("R", r, m, "must be > 0")):
+        w = np.asarray(w, dtype=float)
+        if w.ndim == 0:
+            w = np.full(size, float(w))
+        if w.ndim == 1:
+            if w.size != size:
+                raise ModelError(f"{name}: needs {size} diagonal entries, got {w.size}")
+            bad = w < 0 if name == "Q" else w <= 0
+            if np.any(bad) or not np.all(np.isfinite(w)):
+                raise ModelError(f"{name}: diagonal entries {minimum} and finite (got "
+                                 f"{', '.join(f'{v:g}' for v in w)})")
+            w = np.diag(w)
+        out.append(w)
+    return out[0], out[1]
+
+
+def design_lqr(model, q, r, method: str | None = None):
+    """LQR on a :class:`~acld.models.ReducedModel` with its documented scaling.
+
+    ``Q`` weighs the model's (scaled) modal states and ``R`` each patch voltage in units
+    of ``model.voltage_scale`` (100 V by default), so ``Q = I`` and ``R = 1`` mean "1 mm
+    of modal tip displacement costs as much as 100 V".
 
     Parameters
     ----------
     model : ReducedModel
     q : array_like
-        ``(n, n)`` matrix or the ``n`` diagonal entries.
-    r : array_like or float
-        ``(m, m)`` matrix or scalar for one patch.
-    method : {"scipy", "casadi"}
+        ``(n, n)`` matrix, the ``n`` diagonal entries, or one number.
+    r : array_like
+        ``(m, m)`` matrix, one entry per voltage, or one number for every voltage.
+    method : {None, "scipy", "slycot", "casadi"}
+        See :func:`lqr`.
 
     Returns
     -------
-    K : numpy.ndarray
+    K : numpy.ndarray, shape (n_voltages, n_states)
         Gain in volts per state unit (``u [V] = -K x``).
     S : numpy.ndarray
         Riccati solution in the scaled units.
     E : numpy.ndarray
         Closed-loop eigenvalues.
     """
-    n, m = model.a.shape[0], model.n_voltages
-    q = np.asarray(q, dtype=float)
-    if q.ndim == 1:
-        if q.size != n:
-            raise ModelError(f"Q: needs {n} diagonal entries, got {q.size}")
-        if np.any(q < 0):
-            raise ModelError("Q: diagonal entries must be >= 0")
-        q = np.diag(q)
-    r = np.asarray(r, dtype=float)
-    if r.ndim == 0:
-        r = np.full((m, m), 0.0) + np.eye(m) * float(r)
+    q, r = diagonal_weights(model, q, r)
     k_hat, s, e = lqr(model.a, model.control_input_matrix(), q, r, method=method)
     return k_hat * model.voltage_scale, s, e
+
+
+#: Format tag of a gain file.
+GAIN_FORMAT = "acld-lqr-gain-1"
+
+
+def save_gain(path, model, gain_v, q, r, method: str):
+    """Write an LQR gain and what it applies to as a ``.npz``, atomically
+    (``acld lqr --output``).
+
+    Arrays: ``K`` (voltages x states, V per state unit: ``u [V] = -K x``), ``q`` and ``r``
+    (the weights' diagonals, ``R`` on voltages in units of ``voltage_scale``),
+    ``state_scale`` (physical value of one unit of each state), ``state_names``,
+    ``voltage_names``, ``frequencies_hz``; scalars ``voltage_scale_v``,
+    ``reference_displacement_m``, ``normalisation``, ``method``, ``format``.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The ``.npz`` file.
+    model : ReducedModel
+        The model the gain was designed on.
+    gain_v : numpy.ndarray, shape (n_voltages, n_states)
+        ``K`` in volts per state unit.
+    q, r : numpy.ndarray
+        Diagonals of ``Q`` and ``R``.
+    method : str
+        The Riccati solver used.
+
+    Returns
+    -------
+    pathlib.Path
+    """
+    from .files import check_output_path, write_atomic
+
+    path = check_output_path(path, "--output", suffixes=(".npz",))
+    gain_v = np.asarray(gain_v, dtype=float)
+    if gain_v.shape != (model.n_voltages, model.n_states):
+        raise ModelError(f"gain: must have shape {(model.n_voltages, model.n_states)}, "
+                         f"got {gain_v.shape}")
+    arrays = {"format": np.array(GAIN_FORMAT), "K": gain_v,
+              "q": np.asarray(q, dtype=float), "r": np.asarray(r, dtype=float),
+              "state_scale": np.asarray(model.state_scale, dtype=float),
+              "state_names": np.array(model.state_names),
+              "voltage_names": np.array(model.input_names[model.voltage_columns]),
+              "frequencies_hz": np.asarray(model.frequencies_hz, dtype=float),
+              "voltage_scale_v": np.array(float(model.voltage_scale)),
+              "reference_displacement_m": np.array(float(model.reference_displacement)),
+              "normalisation": np.array(model.normalisation), "method": np.array(method)}
+    return write_atomic(path, lambda f: np.savez(f, **arrays), "--output")

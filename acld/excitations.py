@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .checks import one_of, seed as check_seed
 from .errors import ModelError
 from .simulate import Response, simulate
 from .models import ReducedModel
@@ -47,7 +48,7 @@ def aperiodic_force(time_s: np.ndarray, f1_hz: float, f2_hz: float,
 
 def excite(model: ReducedModel, gain: np.ndarray | None, excitation: str,
            duration: float = 0.5, dt: float = 1e-4, amplitude: float = 1.0,
-           seed: int = 0) -> Response:
+           seed: int = 0, saturate: bool = False) -> Response:
     """Response of ``model`` (open loop if ``gain`` is None) to one excitation at the tip.
 
     Parameters
@@ -62,26 +63,24 @@ def excite(model: ReducedModel, gain: np.ndarray | None, excitation: str,
         N s (impulse), N (aperiodic: each sine; white noise: standard deviation).
     seed : int
         White-noise seed.
+    saturate : bool
+        Clip each voltage at its patch's rating (see :func:`acld.simulate.simulate`).
 
     Returns
     -------
     Response
     """
-    if excitation not in EXCITATIONS:
-        raise ModelError(f"excitation: unknown {excitation!r} "
-                         f"(choose from {', '.join(EXCITATIONS)})")
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
-        raise ModelError(f"seed: must be an integer, got {seed!r}")
+    one_of("excitation", excitation, EXCITATIONS)
+    seed = check_seed(seed)
     if not (dt > 0 and duration > dt):
         raise ModelError(f"duration, dt: need duration > dt > 0, got {duration!r}, {dt!r}")
     t = np.arange(int(round(duration / dt)) + 1) * dt
-    nv = model.n_voltages
     if excitation == "impulse":
-        x0 = model.b[:, nv] * amplitude
-        return simulate(model, gain, np.zeros(t.size), dt, x0=x0)
+        x0 = model.disturbance_input() * amplitude
+        return simulate(model, gain, np.zeros(t.size), dt, x0=x0, saturate=saturate)
     if excitation == "aperiodic":
         f1, f2 = model.frequencies_hz[0], model.frequencies_hz[min(1, model.n_modes - 1)]
         force = aperiodic_force(t, f1, f2, amplitude)
     else:
-        force = np.random.default_rng(int(seed)).normal(0.0, amplitude, t.size)
-    return simulate(model, gain, force, dt)
+        force = np.random.default_rng(seed).normal(0.0, amplitude, t.size)
+    return simulate(model, gain, force, dt, saturate=saturate)

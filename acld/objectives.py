@@ -1,11 +1,20 @@
-"""Objectives for tuning the LQR weights (paper sections 4.2-4.3), one definition for both
-tuners.
+"""Objectives for tuning the LQR weights (paper sections 4.2-4.3): one registry, one
+definition per objective for both tuners.
 
-The design variables are ``theta = (q_1, ..., q_n, r)``: ``Q = diag(q)`` on the documented
-(scaled) modal states and ``R = r`` on the voltage in units of ``V_ref``. Every objective is
-"lower is better" and is evaluated from a reference initial condition ``x0``: the static
-deflection under a tip load scaled so that the tip displacement is ``d_ref`` (1 mm), i.e.
-the paper's free vibration after the load is withdrawn.
+The design variables are ``theta = (q_1, ..., q_n, r_1, ..., r_m)``: ``Q = diag(q)`` on the
+documented (scaled) modal states and ``R = diag(r)``, one weight per patch voltage in
+units of ``V_ref``. Every objective is "lower is better" and is evaluated from a reference
+initial condition ``x0``: by default the static deflection under a tip load whose tip
+displacement is the release deflection, i.e. the paper's free vibration after the load is
+withdrawn.
+
+Each objective is written once, as a formula over a small set of operations
+(:class:`NumpyOps` or :class:`CasadiOps`): evaluated with NumPy/SciPy it is the PSO's
+objective and the reference; built with CasADi it gives the same value and its exact
+gradient by reverse mode through :func:`acld.control.care_function`,
+:func:`acld.control.lyapunov_function` and :func:`acld.control.min_damping_function`
+(implicit-function-theorem adjoints, one Lyapunov solve each). Adding an objective is one
+decorated function in this file; an unknown name raises.
 
 ``"paper"``
     The paper's literal fitness, the optimal LQR index ``J = 1/2 x0^T S(Q, R) x0``. It is
@@ -13,37 +22,195 @@ the paper's free vibration after the load is withdrawn.
     weight to its lower bound (NOTES.md). Kept for comparison.
 ``"closed_loop"`` (default)
     A closed-loop cost with evaluation weights that do not move with the design:
-    ``J = int_0^inf ((y_tip / d_ref)^2 + w_u (V / V_ref)^2) dt`` for the release from
-    ``x0``, computed exactly from a Lyapunov equation, times ``1 + 100 e^2`` where
-    ``e = max(0, |V(0)| / V_max - 1)`` is the excess of the voltage at release over the
-    limit ``V_max``.
+    ``J = int_0^inf ((y_tip / d_ref)^2 + w_u |V / V_ref|^2) dt`` for the release from
+    ``x0``, computed exactly from a Lyapunov equation, times ``1 + 100 sum_i e_i^2`` where
+    ``e_i = max(0, |V_i(0)| / V_max,i - 1)`` is the excess of patch ``i``'s voltage at
+    release over its rating.
 ``"damping"``
     ``-min_k zeta_k``: the lowest closed-loop damping ratio of the retained modes,
-    maximised, plus ``10 e^2`` for the same voltage limit.
+    maximised, plus ``10 sum_i e_i^2`` for the same limits.
+
+Voltage limits and the release deflection
+    ``V_max,i`` is each patch's actuator rating, ``model.voltage_ratings_v`` (from
+    ``[patches.piezo] max_voltage``; by default
+    :data:`acld.config.DEFAULT_MAX_FIELD_V_PER_M` x the piezo thickness, 381 V for the
+    paper's 0.762 mm layer). The default release deflection is
+    :data:`RELEASE_DISPLACEMENT_M` = 1 mm at the tip: the reference amplitude that
+    NOTES.md takes for the modal normalisation ("scale it by a reference of 1 mm", the
+    normalisation that gives the paper's orders of magnitude), L/260 for the paper's
+    0.2616 m beam, a free-vibration amplitude a lab rig reaches and a controller must
+    handle without exceeding its rating. (The previous default, 200 V per 0.1 mm, let the
+    tuned designs ask about 1800 V per mm of a 381 V actuator.)
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from collections.abc import Callable
+from types import SimpleNamespace
 
 import numpy as np
-import scipy.linalg as sla
 
-from .errors import ModelError
-from .models import ReducedModel
-from .truncate import REFERENCE_DISPLACEMENT_M
+from .checks import number, one_of
+from .control import (care_function, default_method, lyapunov_function,
+                      min_damping_function, solve_care)
+from .errors import AcldError, ModelError
+from .modal import oscillatory_indices
+from .models import TIP_DISPLACEMENT, TIP_VELOCITY, ReducedModel
 
-OBJECTIVES = ("closed_loop", "paper", "damping")
 #: Reference initial conditions: release of a static tip deflection, or a tip impulse
 #: (whose response energy is also the variance under white noise at the tip: the H2 norm).
 INITIAL_CONDITIONS = ("release", "impulse")
-#: Default evaluation weight on (V / V_ref)^2 and voltage limit at release (V).
+#: Default evaluation weight on |V / V_ref|^2.
 VOLTAGE_WEIGHT = 1e-3
-VOLTAGE_LIMIT_V = 200.0
-#: Tip deflection (m) from whose release the voltage limit is judged.
-RELEASE_DISPLACEMENT_M = 1e-4
+#: Default tip deflection (m) released at t = 0 (module docstring: the choice and source).
+RELEASE_DISPLACEMENT_M = 1e-3
+#: Default bounds of every weight (the paper's, section 5).
+DEFAULT_BOUNDS = (0.01, 100.0)
 CLOSED_LOOP_PENALTY = 100.0
 DAMPING_PENALTY = 10.0
+
+
+@dataclass(frozen=True)
+class Objective:
+    """One tuning objective: its formula (over :class:`NumpyOps` or :class:`CasadiOps`)
+    and how its gradient is obtained.
+
+    Attributes
+    ----------
+    name : str
+    formula : callable
+        ``formula(ops, problem, design) -> J``; ``design`` has ``s`` (Riccati solution),
+        ``k`` (gain, voltages in ``V_ref`` per state unit), ``a_cl`` and
+        ``release_voltage_v`` (``V_i(0)``, V).
+    gradient : str
+        How the CasADi form's gradient is obtained (for the documentation).
+    """
+
+    name: str
+    formula: Callable = field(repr=False)
+    gradient: str = ""
+
+
+#: The registry: objective name -> :class:`Objective`.
+OBJECTIVES: dict[str, Objective] = {}
+
+
+def objective(name: str, gradient: str):
+    """Register ``formula`` as the objective ``name`` (a decorator).
+
+    Parameters
+    ----------
+    name : str
+        Registry key.
+    gradient : str
+        How its gradient is obtained.
+    """
+    def register(formula):
+        OBJECTIVES[name] = Objective(name, formula, gradient)
+        return formula
+    return register
+
+
+def get_objective(name: str) -> Objective:
+    """The registered objective ``name``.
+
+    Parameters
+    ----------
+    name : str
+
+    Raises
+    ------
+    ModelError
+        ``"objective: unknown ..."`` for a name not in :data:`OBJECTIVES`.
+    """
+    return OBJECTIVES[one_of("objective", name, OBJECTIVES)]
+
+
+class NumpyOps:
+    """The operations of an objective formula on NumPy arrays (1-D vectors)."""
+
+    @staticmethod
+    def outer(x):
+        """``x x^T``."""
+        return np.outer(x, x)
+
+    @staticmethod
+    def quad(m, x):
+        """``x^T M x``."""
+        return float(x @ m @ x)
+
+    @staticmethod
+    def lyapunov(a_cl, w):
+        """``P`` with ``A_cl^T P + P A_cl + W = 0``."""
+        import scipy.linalg as sla
+
+        return sla.solve_continuous_lyapunov(a_cl.T, -w)
+
+    @staticmethod
+    def min_damping(a_cl):
+        """Lowest damping ratio of the oscillatory eigenvalues of ``A_cl``."""
+        lam = np.linalg.eigvals(a_cl)
+        lam = lam[oscillatory_indices(lam)]
+        return float((-lam.real / np.abs(lam)).min()) if lam.size else np.nan
+
+    @staticmethod
+    def excess_squared(voltage_v, limit_v):
+        """``sum_i max(0, |V_i| / V_max,i - 1)^2``."""
+        return float(np.sum(np.maximum(0.0, np.abs(voltage_v) / limit_v - 1.0) ** 2))
+
+
+class CasadiOps:
+    """The same operations on CasADi expressions (vectors as columns)."""
+
+    @staticmethod
+    def outer(x):
+        """``x x^T``."""
+        return x @ x.T
+
+    @staticmethod
+    def quad(m, x):
+        """``x^T M x``."""
+        import casadi as ca
+
+        return ca.bilin(m, x, x)
+
+    @staticmethod
+    def lyapunov(a_cl, w):
+        """``P`` with ``A_cl^T P + P A_cl + W = 0`` (:func:`acld.control.lyapunov_function`)."""
+        return lyapunov_function(a_cl.shape[0])(a_cl, w)
+
+    @staticmethod
+    def min_damping(a_cl):
+        """Lowest oscillatory damping ratio (:func:`acld.control.min_damping_function`)."""
+        return min_damping_function(a_cl.shape[0])(a_cl)
+
+    @staticmethod
+    def excess_squared(voltage_v, limit_v):
+        """``sum_i max(0, |V_i| / V_max,i - 1)^2``."""
+        import casadi as ca
+
+        return ca.sumsqr(ca.fmax(0, ca.fabs(voltage_v) / limit_v - 1))
+
+
+@objective("paper", gradient="reverse mode through the CARE adjoint (one Lyapunov solve)")
+def _paper(ops, problem, design):
+    return 0.5 * ops.quad(design.s, problem.x0)
+
+
+@objective("closed_loop", gradient="reverse mode through the Lyapunov and CARE adjoints")
+def _closed_loop(ops, problem, design):
+    weight = ops.outer(problem.output) + problem.voltage_weight * (design.k.T @ design.k)
+    p = ops.lyapunov(design.a_cl, weight)
+    excess = ops.excess_squared(design.release_voltage_v, problem.voltage_limits_v)
+    return ops.quad(p, problem.x0) * (1.0 + CLOSED_LOOP_PENALTY * excess)
+
+
+@objective("damping", gradient="eigenvalue perturbation of the lowest-damped mode, then "
+                               "the CARE adjoint")
+def _damping(ops, problem, design):
+    excess = ops.excess_squared(design.release_voltage_v, problem.voltage_limits_v)
+    return -ops.min_damping(design.a_cl) + DAMPING_PENALTY * excess
 
 
 @dataclass(frozen=True)
@@ -53,23 +220,32 @@ class TuningProblem:
     Attributes
     ----------
     objective : str
-        One of ``OBJECTIVES``.
-    a : numpy.ndarray
+        A key of :data:`OBJECTIVES`.
+    a : numpy.ndarray, shape (n, n)
         State matrix (scaled modal states).
-    b : numpy.ndarray, shape (n, 1)
-        Voltage input in units of ``voltage_scale``.
-    x0 : numpy.ndarray
-        Reference initial state (1 mm static tip deflection).
+    b : numpy.ndarray, shape (n, m)
+        Voltage inputs in units of ``voltage_scale``, one column per patch.
+    x0 : numpy.ndarray, shape (n,)
+        Reference initial state.
     output : numpy.ndarray, shape (n,)
         ``y_tip / d_ref`` as a row on the state.
     voltage_scale : float
         ``V_ref`` (V).
     voltage_weight : float
         ``w_u``.
-    voltage_limit : float
-        ``V_max`` (V) at release.
-    lower, upper : numpy.ndarray
-        Bounds on ``theta`` (``n + 1`` entries).
+    voltage_limits_v : numpy.ndarray, shape (m,)
+        ``V_max,i`` (V): the limit on each voltage at ``t = 0`` (release from ``x0``).
+    lower, upper : numpy.ndarray, shape (n + m,)
+        Bounds on ``theta``.
+    reference_displacement_m : float
+        ``d_ref`` (m) of the model's state normalisation (``model.reference_displacement``).
+    normalisation : str
+        The model's normalisation.
+    release_displacement_m : float
+        Tip deflection (m) of the release ``x0`` (for ``initial="impulse"``, the
+        amplitude whose first-mode velocity the impulse gives).
+    initial : str
+        One of :data:`INITIAL_CONDITIONS`.
     """
 
     objective: str
@@ -79,43 +255,98 @@ class TuningProblem:
     output: np.ndarray
     voltage_scale: float
     voltage_weight: float
-    voltage_limit: float
+    voltage_limits_v: np.ndarray
     lower: np.ndarray
     upper: np.ndarray
+    reference_displacement_m: float = 1.0
+    normalisation: str = ""
+    release_displacement_m: float = RELEASE_DISPLACEMENT_M
+    initial: str = "release"
 
     @property
     def n_states(self) -> int:
+        """``n``."""
         return self.a.shape[0]
 
     @property
+    def n_voltages(self) -> int:
+        """``m``: voltage inputs, one ``R`` entry each."""
+        return self.b.shape[1]
+
+    @property
     def dimension(self) -> int:
-        return self.n_states + 1
+        """``n + m``, the length of ``theta``."""
+        return self.n_states + self.n_voltages
+
+    def split(self, theta) -> tuple[np.ndarray, np.ndarray]:
+        """``theta -> (q, r)``, the diagonals of ``Q`` and ``R``.
+
+        Parameters
+        ----------
+        theta : array_like, shape (n + m,)
+        """
+        theta = np.asarray(theta, dtype=float)
+        if theta.shape != (self.dimension,):
+            raise ModelError(f"theta: needs {self.dimension} entries ({self.n_states} q, "
+                             f"{self.n_voltages} r), got shape {theta.shape}")
+        return theta[:self.n_states], theta[self.n_states:]
+
+    def summary(self) -> dict:
+        """JSON-ready description of the problem (sizes, normalisation, limits)."""
+        return {"objective": self.objective, "initial": self.initial,
+                "n_states": self.n_states, "n_voltages": self.n_voltages,
+                "normalisation": self.normalisation,
+                "reference_displacement_m": self.reference_displacement_m,
+                "release_displacement_m": self.release_displacement_m,
+                "voltage_scale_v": self.voltage_scale, "voltage_weight": self.voltage_weight,
+                "voltage_limits_v": self.voltage_limits_v.tolist(),
+                "bounds": [float(self.lower.min()), float(self.upper.max())]}
+
+
+def _limits(model: ReducedModel, voltage_limit_v) -> np.ndarray:
+    m = model.n_voltages
+    if voltage_limit_v is None:
+        ratings = np.asarray(model.voltage_ratings_v, dtype=float)
+        if ratings.shape != (m,):
+            raise ModelError(f"model: has {ratings.size} voltage ratings for {m} voltage "
+                             f"inputs; pass voltage_limit_v")
+        return ratings
+    limits = np.atleast_1d(np.asarray(voltage_limit_v, dtype=float))
+    if limits.size == 1:
+        limits = np.full(m, limits[0])
+    if limits.shape != (m,) or not np.all(np.isfinite(limits)) or np.any(limits <= 0):
+        raise ModelError(f"voltage_limit_v: one positive limit or {m} (one per voltage), "
+                         f"got {voltage_limit_v!r}")
+    return limits
 
 
 def make_problem(model: ReducedModel, objective: str = "closed_loop",
-                 bounds: tuple[float, float] = (0.01, 100.0),
+                 bounds: tuple[float, float] = DEFAULT_BOUNDS,
                  voltage_weight: float = VOLTAGE_WEIGHT,
-                 voltage_limit: float = VOLTAGE_LIMIT_V,
+                 voltage_limit_v=None,
                  release_displacement: float = RELEASE_DISPLACEMENT_M,
                  initial: str = "release") -> TuningProblem:
-    """Set up a tuning problem for the first patch's voltage of ``model``.
+    """Set up a tuning problem for every patch voltage of ``model``.
 
     Parameters
     ----------
     model : ReducedModel
-    objective : {"closed_loop", "paper", "damping"}
+    objective : str
+        A key of :data:`OBJECTIVES`.
     bounds : (float, float)
         Lower and upper bound of every weight (the paper: 0.01 and 100).
     voltage_weight : float
         ``w_u`` of the closed-loop objective.
-    voltage_limit : float
-        ``V_max`` (V) at release from a tip deflection of ``release_displacement``.
+    voltage_limit_v : float or sequence of float, optional
+        ``V_max`` (V), one for all voltages or one per voltage; default each patch's
+        rating ``model.voltage_ratings_v``.
     release_displacement : float
-        Tip deflection (m) whose release the voltage limit applies to.
+        Tip deflection (m) released at ``t = 0`` (default 1 mm, module docstring).
     initial : {"release", "impulse"}
-        ``x0``: the static deflection under a tip load (tip displacement ``d_ref``), or the
-        state just after a tip impulse scaled so that the tip velocity is
-        ``|lambda_1| d_ref`` (the velocity of a ``d_ref`` first-mode vibration).
+        ``x0``: the static deflection under a tip load (tip displacement
+        ``release_displacement``), or the state just after a tip impulse scaled so that
+        the tip velocity is ``|lambda_1| release_displacement`` (the velocity of a
+        first-mode vibration of that amplitude).
 
     Returns
     -------
@@ -124,110 +355,172 @@ def make_problem(model: ReducedModel, objective: str = "closed_loop",
     Raises
     ------
     ModelError
-        For an unknown objective or bounds that are empty or non-positive.
+        For an unknown objective, bounds that are empty or non-positive, or limits that
+        do not match the voltages.
     """
-    if objective not in OBJECTIVES:
-        raise ModelError(f"objective: unknown {objective!r} (choose from {', '.join(OBJECTIVES)})")
+    get_objective(objective)
+    if len(tuple(bounds)) != 2:
+        raise ModelError(f"bounds: needs (lower, upper), got {bounds!r}")
     lo, hi = (float(v) for v in bounds)
     if not (np.isfinite(lo) and np.isfinite(hi)) or lo <= 0:
         raise ModelError(f"bounds: must be positive and finite, got {bounds!r}")
     if hi <= lo:
         raise ModelError(f"bounds: empty range, lower {lo:g} >= upper {hi:g}")
-    if not voltage_weight > 0:
-        raise ModelError(f"voltage_weight: must be positive, got {voltage_weight!r}")
-    if not voltage_limit > 0:
-        raise ModelError(f"voltage_limit: must be positive, got {voltage_limit!r}")
-    if not release_displacement > 0:
-        raise ModelError(f"release_displacement: must be positive, got {release_displacement!r}")
-    if initial not in INITIAL_CONDITIONS:
-        raise ModelError(f"initial: unknown {initial!r} "
-                         f"(choose from {', '.join(INITIAL_CONDITIONS)})")
-    nv = model.n_voltages
-    d_ref = REFERENCE_DISPLACEMENT_M
+    voltage_weight = number("voltage_weight", voltage_weight, positive=True)
+    release = number("release_displacement", release_displacement, positive=True)
+    one_of("initial", initial, INITIAL_CONDITIONS)
+    if model.n_voltages < 1:
+        raise ModelError("model: has no voltage input to tune")
+    limits = _limits(model, voltage_limit_v)
+    f = model.disturbance_input()
     if initial == "release":
-        x0 = -np.linalg.solve(model.a, model.b[:, nv])
-        tip = model.c[0] @ x0
-        target = d_ref
+        x0 = -np.linalg.solve(model.a, f)
+        tip = model.c[TIP_DISPLACEMENT] @ x0
+        target = release
     else:
-        x0 = model.b[:, nv].copy()
-        tip = model.c[1] @ x0 + model.d[1, nv]
-        target = abs(model.eigenvalues[0]) * d_ref
+        x0 = f.copy()
+        tip = model.c[TIP_VELOCITY] @ x0 + model.d[TIP_VELOCITY, model.disturbance_column]
+        target = abs(model.eigenvalues[0]) * release
     if abs(tip) < 1e-300:
         raise ModelError("model: the tip disturbance does not reach the tip")
-    n = model.a.shape[0]
-    return TuningProblem(objective=objective, a=model.a, b=model.control_input_matrix()[:, :1],
-                         x0=x0 * (target / tip), output=model.c[0] / d_ref,
-                         voltage_scale=model.voltage_scale, voltage_weight=float(voltage_weight),
-                         # The voltage is linear in x0: judge the limit at the 1 mm x0.
-                         voltage_limit=float(voltage_limit) * d_ref / release_displacement,
-                         lower=np.full(n + 1, lo),
-                         upper=np.full(n + 1, hi))
+    d_ref = float(model.reference_displacement)
+    n, m = model.n_states, model.n_voltages
+    return TuningProblem(objective=objective, a=model.a, b=model.control_input_matrix(),
+                         x0=x0 * (target / tip), output=model.c[TIP_DISPLACEMENT] / d_ref,
+                         voltage_scale=float(model.voltage_scale),
+                         voltage_weight=voltage_weight, voltage_limits_v=limits,
+                         lower=np.full(n + m, lo), upper=np.full(n + m, hi),
+                         reference_displacement_m=d_ref, normalisation=model.normalisation,
+                         release_displacement_m=release, initial=initial)
 
 
 @dataclass(frozen=True)
 class Evaluation:
-    """One design evaluated: the objective and the figures behind it."""
+    """One design evaluated: the objective and the figures behind it.
+
+    Attributes
+    ----------
+    value : float
+        The objective (``inf`` where the design is not stabilising).
+    gain_v : numpy.ndarray, shape (m, n)
+        ``K`` in volts per state unit.
+    release_voltage_v : numpy.ndarray, shape (m,)
+        ``V_i(0)`` (V), each patch's voltage at the release from ``x0``.
+    damping_ratios : numpy.ndarray
+        Closed-loop damping ratios of the oscillatory modes, ascending frequency.
+    stable : bool
+    """
 
     value: float
     gain_v: np.ndarray
-    release_voltage_v: float
+    release_voltage_v: np.ndarray
     damping_ratios: np.ndarray
     stable: bool
 
+    @property
+    def peak_release_voltage_v(self) -> float:
+        """``max_i |V_i(0)|`` (V)."""
+        return float(np.max(np.abs(self.release_voltage_v)))
 
-def voltage_excess(release_voltage_v: float, limit_v: float) -> float:
-    """``max(0, |V(0)| / V_max - 1)``.
+
+def voltage_excess(release_voltage_v, limit_v) -> np.ndarray:
+    """``max(0, |V_i(0)| / V_max,i - 1)`` per voltage.
 
     Parameters
     ----------
-    release_voltage_v : float
-        ``V(0)`` (V).
-    limit_v : float
-        ``V_max`` (V).
+    release_voltage_v : array_like
+        ``V_i(0)`` (V).
+    limit_v : array_like
+        ``V_max,i`` (V).
     """
-    return max(0.0, abs(release_voltage_v) / limit_v - 1.0)
+    return np.maximum(0.0, np.abs(np.asarray(release_voltage_v)) / np.asarray(limit_v) - 1.0)
 
 
-def evaluate(problem: TuningProblem, theta: np.ndarray) -> Evaluation:
-    """Evaluate one design with SciPy (the reference path, and the PSO's).
+def evaluate(problem: TuningProblem, theta, method: str | None = None) -> Evaluation:
+    """Evaluate one design with NumPy/SciPy (the reference path, and the PSO's).
 
     Parameters
     ----------
     problem : TuningProblem
-    theta : numpy.ndarray
-        ``(q_1, ..., q_n, r)``.
+    theta : array_like
+        ``(q_1, ..., q_n, r_1, ..., r_m)``.
+    method : {None, "scipy", "slycot"}
+        CARE backend (see :func:`acld.control.lqr`; default the fastest installed).
 
     Returns
     -------
     Evaluation
         ``value = inf`` where the Riccati equation has no stabilising solution.
     """
-    theta = np.asarray(theta, dtype=float)
-    n = problem.n_states
-    q, r = theta[:n], theta[n]
+    q, r = problem.split(theta)
+    n, m = problem.n_states, problem.n_voltages
     a, b = problem.a, problem.b
+    failed = Evaluation(np.inf, np.zeros((m, n)), np.full(m, np.nan), np.zeros(0), False)
+    if np.any(r <= 0) or np.any(q < 0):
+        return failed
     try:
-        s = sla.solve_continuous_are(a, b, np.diag(q), np.array([[r]]))
-    except (np.linalg.LinAlgError, ValueError):
-        return Evaluation(np.inf, np.zeros(n), np.nan, np.zeros(0), False)
-    k = (b.T @ s) / r
+        s = solve_care(a, b, np.diag(q), np.diag(r), default_method() if method is None
+                          else method)
+    except (AcldError, np.linalg.LinAlgError, ValueError):
+        return failed
+    k = (b.T @ s) / r[:, None]
     a_cl = a - b @ k
     lam = np.linalg.eigvals(a_cl)
-    stable = bool(lam.real.max() < 0)
-    osc = lam[lam.imag > 0]
-    osc = osc[np.argsort(np.abs(osc))]
-    zeta = -osc.real / np.abs(osc)  # mode order (ascending frequency)
-    gain_v = k[0] * problem.voltage_scale
-    v0 = float(-gain_v @ problem.x0)
+    stable = bool(np.all(np.isfinite(lam)) and lam.real.max() < 0)
+    osc = lam[oscillatory_indices(lam)] if stable else np.zeros(0, complex)
+    zeta = -osc.real / np.abs(osc)
+    gain_v = k * problem.voltage_scale
+    v0 = -gain_v @ problem.x0
     if not stable:
         return Evaluation(np.inf, gain_v, v0, zeta, False)
-    excess = voltage_excess(v0, problem.voltage_limit)
-    if problem.objective == "paper":
-        value = 0.5 * float(problem.x0 @ s @ problem.x0)
-    elif problem.objective == "closed_loop":
-        weight = np.outer(problem.output, problem.output) + problem.voltage_weight * (k.T @ k)
-        p = sla.solve_continuous_lyapunov(a_cl.T, -weight)
-        value = float(problem.x0 @ p @ problem.x0) * (1.0 + CLOSED_LOOP_PENALTY * excess**2)
-    else:
-        value = -float(zeta.min()) + DAMPING_PENALTY * excess**2
-    return Evaluation(value, gain_v, v0, zeta, stable)
+    design = SimpleNamespace(s=0.5 * (s + s.T), k=k, a_cl=a_cl, release_voltage_v=v0)
+    value = float(get_objective(problem.objective).formula(NumpyOps, problem, design))
+    return Evaluation(value if np.isfinite(value) else np.inf, gain_v, v0, zeta, stable)
+
+
+def casadi_objective_function(objective_name: str, n: int, m: int):
+    """CasADi function ``(z, a, b, x0, output, voltage_scale, voltage_weight, limits) ->
+    (J, dJ/dz)`` with ``theta = 10^z``, built once per objective and size (cached).
+
+    Parameters
+    ----------
+    objective_name : str
+        A key of :data:`OBJECTIVES`.
+    n, m : int
+        States and voltages.
+
+    Returns
+    -------
+    casadi.Function
+    """
+    return _casadi_objective_function(get_objective(objective_name).name, n, m)
+
+
+def _casadi_objective_function(name: str, n: int, m: int):
+    key = (name, n, m)
+    if key not in _CASADI_CACHE:
+        import casadi as ca
+
+        z = ca.MX.sym("z", n + m)
+        sym = SimpleNamespace(a=ca.MX.sym("a", n, n), b=ca.MX.sym("b", n, m),
+                              x0=ca.MX.sym("x0", n), output=ca.MX.sym("output", n),
+                              voltage_scale=ca.MX.sym("voltage_scale"),
+                              voltage_weight=ca.MX.sym("voltage_weight"),
+                              voltage_limits_v=ca.MX.sym("voltage_limits_v", m))
+        theta = 10 ** z
+        q, r = theta[:n], theta[n:]
+        s = care_function(n, m)(sym.a, sym.b, ca.diag(q), ca.diag(r))
+        k = ca.diag(1 / r) @ (sym.b.T @ s)
+        design = SimpleNamespace(s=s, k=k, a_cl=sym.a - sym.b @ k,
+                                 release_voltage_v=-sym.voltage_scale * (k @ sym.x0))
+        j = OBJECTIVES[name].formula(CasadiOps, sym, design)
+        inputs = [z, sym.a, sym.b, sym.x0, sym.output, sym.voltage_scale, sym.voltage_weight,
+                  sym.voltage_limits_v]
+        names = ["z", "a", "b", "x0", "output", "voltage_scale", "voltage_weight",
+                 "voltage_limits_v"]
+        _CASADI_CACHE[key] = ca.Function(f"objective_{name}_{n}_{m}", inputs,
+                                         [j, ca.gradient(j, z)], names, ["j", "grad"])
+    return _CASADI_CACHE[key]
+
+
+_CASADI_CACHE: dict = {}

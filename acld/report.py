@@ -22,7 +22,7 @@ from .config import paper_config
 from .control import closed_loop_modes, design_lqr
 from .errors import AcldError
 from .excitations import excite
-from .objectives import VOLTAGE_LIMIT_V, VOLTAGE_WEIGHT, make_problem
+from .objectives import RELEASE_DISPLACEMENT_M, VOLTAGE_WEIGHT, make_problem
 from .pipeline import reduce_model
 from .simulate import free_vibration, settling_time, voltage_spectrum
 from .statespace import frequency_response, full_state_space
@@ -131,7 +131,9 @@ def _run(folder: Path, seed, settings, budget, progress, log) -> dict:
     res: dict = {"settings": {
         "seed": seed, "pso": settings.__dict__, "casadi_evaluations": budget,
         "reference_displacement_m": REFERENCE_DISPLACEMENT_M,
-        "reference_voltage_v": REFERENCE_VOLTAGE_V, "voltage_limit_v": VOLTAGE_LIMIT_V,
+        "reference_voltage_v": REFERENCE_VOLTAGE_V,
+        "voltage_limit_v": paper_config("structure1").patches[0].piezo.voltage_rating_v,
+        "release_displacement_m": RELEASE_DISPLACEMENT_M,
         "voltage_weight": VOLTAGE_WEIGHT, "tip_load_n": TIP_LOAD_N, "dt_s": DT_S}}
 
     # -- Table 2, condensation and truncation -------------------------------------------
@@ -223,16 +225,16 @@ def _run(folder: Path, seed, settings, budget, progress, log) -> dict:
             sensitivity[s].append({"voltage_weight": w_u, "value": c.value,
                                    "first_mode_damping": float(c.evaluation.damping_ratios[0]),
                                    "release_voltage_per_mm_v":
-                                       abs(c.evaluation.release_voltage_v)})
+                                       c.evaluation.peak_release_voltage_v})
     res["voltage_weight_sensitivity"] = sensitivity
     table3 = {}
     for s in ("structure1", "structure2"):
         ours = tuning[s]["closed_loop"]["pso"]
         literal = tuning[s]["paper"]["pso"]
         theirs = paper.TABLE3[s]
-        table3[s] = {"paper": theirs, "closed_loop": ours["q"] + [ours["r"]],
-                     "paper_objective": literal["q"] + [literal["r"]],
-                     "closed_loop_rel": [_rel(o, p) for o, p in zip(ours["q"] + [ours["r"]],
+        table3[s] = {"paper": theirs, "closed_loop": ours["q"] + ours["r"],
+                     "paper_objective": literal["q"] + literal["r"],
+                     "closed_loop_rel": [_rel(o, p) for o, p in zip(ours["q"] + ours["r"],
                                                                     theirs)]}
     res["table3"] = table3
 
@@ -350,7 +352,8 @@ def _run(folder: Path, seed, settings, budget, progress, log) -> dict:
 
 
 def _weights(d: dict) -> tuple[np.ndarray, float]:
-    return np.array(d["q"]), float(d["r"])
+    (r,) = d["r"]  # the paper's structures have one patch
+    return np.array(d["q"]), float(r)
 
 
 def _summary(resp) -> dict:
@@ -426,7 +429,8 @@ def _claims(res: dict, red: dict) -> list[dict]:
            "limit; it does not maximise damping. Q = 10 I with R = "
            f"{paper.TABLE4_Q10_R:g} asks for {v_mm['structure1']['Q = 10 I']:.0f} V per mm "
            f"of release on S1, the tuned weights {v_mm['structure1']['structure1 opt']:.0f} V"
-           f" (limit {VOLTAGE_LIMIT_V:g} V per 0.1 mm). The two tuned weight sets give nearly "
+           f" (rating {res['settings']['voltage_limit_v']:g} V at a "
+           f"{1e3 * res['settings']['release_displacement_m']:g} mm release). The two tuned weight sets give nearly "
            "the same gain shape, so each structure's damping hardly depends on which it gets.",
         6: "A state-feedback LQR adds damping; it does not lower the forced response away "
            "from resonance, where the aperiodic signal's sines lie, and a 0.5 s window of a "
@@ -517,7 +521,7 @@ def render_markdown(res: dict) -> str:
                     continue
                 lines.append(f"| {s} | {objective} | {tuner} | {r['value']:.6g} | "
                              f"{r['evaluations']} | {r['seconds']:.2f} | "
-                             f"{r['release_voltage_v']:.1f} V |")
+                             f"{max(abs(v) for v in r['release_voltage_v']):.1f} V |")
     lines += ["", "How the tuned design (CasADi) depends on the voltage weight w_u of the "
               "default objective, chosen by us (the paper gives none):", "",
               "| structure | w_u | first-mode damping | voltage per mm of release |",

@@ -1,45 +1,62 @@
 """Stage: tune. LQR weights by particle swarm (paper section 4.2) and by CasADi gradients.
 
-Both tuners minimise the same :mod:`acld.objectives` objective over the same bounds:
+Both tuners minimise the same registered :mod:`acld.objectives` objective over the same
+bounds, on ``theta = (q_1..q_n, r_1..r_m)`` (one ``R`` entry per patch voltage):
 
 ``pso``
     The paper's settings by default (inertia 0.5, c1 = 2, c2 = 0.2, 30 particles, 30
     iterations counting the initial swarm, so 900 evaluations), vectorised over the swarm,
     searching log10 of the weights (the bounds span four decades), reproducible from a
-    seed. Particles can be evaluated by a process pool, one BLAS thread per worker.
+    seed. Particles can be evaluated by an :class:`acld.pool.WorkerPool` (one BLAS thread
+    per worker), created once per run (or passed in by the caller for several runs).
 ``casadi``
-    L-BFGS-B (SciPy) on log10 of the weights with exact gradients from CasADi: the CARE is
-    a Newton rootfinder whose derivative comes from the implicit function theorem, the
-    closed-loop cost a Lyapunov solve in the same graph. The CasADi function is built once
-    per problem size and objective and reused for every evaluation; each solve is warm
-    started from the previous one. Optionally started from a PSO result.
+    L-BFGS-B (SciPy) on log10 of the weights with exact gradients from CasADi: the
+    objective's CasADi form (:func:`acld.objectives.casadi_objective_function`), whose
+    CARE and Lyapunov blocks are Schur solves with implicit-function-theorem adjoints, so
+    one value and gradient cost one CARE and a few Lyapunov solves at any state count.
+    The function is built once per objective and size and reused. Optionally started from
+    a PSO result.
 
-An evaluation with its gradient counts as one evaluation.
+An evaluation with its gradient counts as one evaluation. The weights of a result can be
+written with :func:`save_weights` (``acld tune --output``) and read back by
+:func:`load_weights` (``acld lqr --weights``).
 """
 
 from __future__ import annotations
 
-import os
+import json
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
-from functools import lru_cache
+from pathlib import Path
 
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from .control import care_rootfinder, kleinman_start
-from .errors import ModelError
-from .objectives import (CLOSED_LOOP_PENALTY, DAMPING_PENALTY, Evaluation, TuningProblem,
-                         evaluate)
+from .checks import integer, number, seed as check_seed
+from .errors import ModelError, OutputError
+from .files import dumps_json, write_text_atomic
+from .objectives import Evaluation, TuningProblem, casadi_objective_function, evaluate
+from .pool import WorkerPool, available_cores
 
 METHODS = ("pso", "casadi", "both")
+#: Default CasADi evaluation budget (a tenth of the paper's 900 PSO evaluations).
+CASADI_EVALUATIONS = 90
+#: Format tag of a weights file.
+WEIGHTS_FORMAT = "acld-lqr-weights-1"
 
 
 @dataclass(frozen=True)
 class PSOSettings:
-    """Particle swarm settings (defaults: the paper's, section 5)."""
+    """Particle swarm settings (defaults: the paper's, section 5).
+
+    Attributes
+    ----------
+    particles, iterations : int
+        Swarm size and iterations (the initial swarm counts as the first).
+    inertia, c1, c2 : float
+        Eq. (36)'s coefficients.
+    """
 
     particles: int = 30
     iterations: int = 30
@@ -48,14 +65,11 @@ class PSOSettings:
     c2: float = 0.2
 
     def validate(self) -> None:
+        """Raise :class:`ModelError` for a non-positive size or a negative coefficient."""
         for name in ("particles", "iterations"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise ModelError(f"{name}: must be a positive integer, got {v!r}")
+            integer(name, getattr(self, name), minimum=1)
         for name in ("inertia", "c1", "c2"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and np.isfinite(v) and v >= 0):
-                raise ModelError(f"{name}: must be a non-negative number, got {v!r}")
+            number(name, getattr(self, name), minimum=0.0)
 
 
 @dataclass(frozen=True)
@@ -66,25 +80,25 @@ class TuningResult:
     ----------
     method : str
     objective : str
-    q : numpy.ndarray
+    q : numpy.ndarray, shape (n,)
         Tuned diagonal of Q.
-    r : float
-        Tuned R.
+    r : numpy.ndarray, shape (m,)
+        Tuned diagonal of R, one entry per voltage.
     value : float
         Objective (lower is better).
     evaluations : int
-        Objective evaluations, all restarts included (with gradient counted once).
+        Objective evaluations made, all restarts included (with gradient counted once).
     seconds : float
     history : numpy.ndarray
         Best value after each iteration (PSO) or each evaluation (CasADi).
     evaluation : Evaluation
-        The best design's figures (gain, voltage at release, damping ratios).
+        The best design's figures (gain, voltages at release, damping ratios).
     """
 
     method: str
     objective: str
     q: np.ndarray
-    r: float
+    r: np.ndarray
     value: float
     evaluations: int
     seconds: float
@@ -93,22 +107,24 @@ class TuningResult:
 
     @property
     def theta(self) -> np.ndarray:
-        return np.append(self.q, self.r)
+        """``(q_1..q_n, r_1..r_m)``."""
+        return np.concatenate([self.q, self.r])
 
     def as_dict(self) -> dict:
-        """JSON-ready summary (``method, objective, evaluations, seconds, q, r``...)."""
+        """JSON-ready summary (``method, objective, value, evaluations, seconds, q, r``,
+        voltages at release per patch, closed-loop damping ratios, history)."""
         return {"method": self.method, "objective": self.objective, "value": self.value,
                 "evaluations": self.evaluations, "seconds": self.seconds,
-                "q": self.q.tolist(), "r": self.r,
-                "release_voltage_v": self.evaluation.release_voltage_v,
+                "q": self.q.tolist(), "r": self.r.tolist(),
+                "release_voltage_v": self.evaluation.release_voltage_v.tolist(),
                 "closed_loop_damping_ratios": self.evaluation.damping_ratios.tolist(),
                 "history": self.history.tolist()}
 
 
-def _check_seed(seed) -> int:
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
-        raise ModelError(f"seed: must be an integer, got {seed!r}")
-    return int(seed)
+def _result(method, problem, theta, best, evaluations, start, history) -> TuningResult:
+    q, r = problem.split(theta)
+    return TuningResult(method, problem.objective, q, r, best.value, evaluations,
+                        time.perf_counter() - start, np.array(history), best)
 
 
 # -- PSO ---------------------------------------------------------------------------------
@@ -116,14 +132,18 @@ def _check_seed(seed) -> int:
 _WORKER_PROBLEM: TuningProblem | None = None
 
 
-def _init_worker(problem: TuningProblem) -> None:
+def _receive_problem(problem: TuningProblem) -> None:
     global _WORKER_PROBLEM
     _WORKER_PROBLEM = problem
-    threadpool_limits(1)
 
 
-def _evaluate_chunk(thetas: np.ndarray) -> list[float]:
-    return [evaluate(_WORKER_PROBLEM, t).value for t in thetas]
+def _evaluate_chunk(thetas: np.ndarray) -> list[Evaluation]:
+    return [evaluate(_WORKER_PROBLEM, t) for t in thetas]
+
+
+def _evaluate_chunk_of(task) -> list[Evaluation]:
+    problem, thetas = task
+    return [evaluate(problem, t) for t in thetas]
 
 
 class _Progress:
@@ -147,7 +167,8 @@ class _Progress:
 
 
 def pso(problem: TuningProblem, settings: PSOSettings = PSOSettings(), seed: int = 0,
-        workers: int = 1, progress: bool = False) -> TuningResult:
+        workers: int = 1, progress: bool = False, pool: WorkerPool | None = None
+        ) -> TuningResult:
     """Particle swarm optimisation of the weights (paper Eq. 36).
 
     Parameters
@@ -157,18 +178,21 @@ def pso(problem: TuningProblem, settings: PSOSettings = PSOSettings(), seed: int
     seed : int
         Seed of the random numbers (positions and r1, r2): equal seeds, equal runs.
     workers : int
-        Processes evaluating particles (1: in this process).
+        Processes evaluating particles (1: in this process); ignored with ``pool``.
     progress : bool
         Show a progress bar on stderr (only if it is a terminal).
+    pool : WorkerPool, optional
+        A pool the caller keeps for several runs (the problem then travels with each
+        chunk); default: one pool of ``workers`` for this run, if ``workers > 1``.
 
     Returns
     -------
     TuningResult
     """
     settings.validate()
-    rng = np.random.default_rng(_check_seed(seed))
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise ModelError(f"workers: must be a positive integer, got {workers!r}")
+    rng = np.random.default_rng(check_seed(seed))
+    if pool is None:
+        workers = integer("workers", workers, minimum=1, maximum=available_cores())
     lo, hi = np.log10(problem.lower), np.log10(problem.upper)
     n, dim = settings.particles, problem.dimension
     x = lo + (hi - lo) * rng.random((n, dim))
@@ -176,20 +200,29 @@ def pso(problem: TuningProblem, settings: PSOSettings = PSOSettings(), seed: int
     vmax = hi - lo
     start = time.perf_counter()
     bar = _Progress(settings.iterations, f"PSO {problem.objective}", progress)
-    pool = (ProcessPoolExecutor(max_workers=workers, initializer=_init_worker,
-                                initargs=(problem,)) if workers > 1 else None)
+    own_pool = (WorkerPool(workers, _receive_problem, (problem,))
+                if pool is None and workers > 1 else None)
+    evaluations = 0
 
-    def values(positions: np.ndarray) -> np.ndarray:
+    def values(positions: np.ndarray) -> list[Evaluation]:
+        nonlocal evaluations
         thetas = 10.0 ** positions
-        if pool is None:
+        if own_pool is not None:
+            chunks = np.array_split(thetas, own_pool.workers)
+            out = [e for c in own_pool.map(_evaluate_chunk, chunks) for e in c]
+        elif pool is not None:
+            chunks = [(problem, c) for c in np.array_split(thetas, pool.workers)]
+            out = [e for c in pool.map(_evaluate_chunk_of, chunks) for e in c]
+        else:
             with threadpool_limits(1):
-                return np.array([evaluate(problem, t).value for t in thetas])
-        chunks = np.array_split(thetas, workers)
-        return np.concatenate([np.array(c) for c in pool.map(_evaluate_chunk, chunks)])
+                out = [evaluate(problem, t) for t in thetas]
+        evaluations += len(out)
+        return out
 
     try:
-        f = values(x)
-        best_x, best_f = x.copy(), f.copy()
+        evs = values(x)
+        f = np.array([e.value for e in evs])
+        best_x, best_f, best_ev = x.copy(), f.copy(), list(evs)
         g = int(np.argmin(best_f))
         history = [best_f[g]]
         bar.update(1, best_f[g])
@@ -199,146 +232,72 @@ def pso(problem: TuningProblem, settings: PSOSettings = PSOSettings(), seed: int
                  + settings.c2 * r2 * (best_x[g] - x))  # Eq. (36)
             v = np.clip(v, -vmax, vmax)
             x = np.clip(x + v, lo, hi)
-            f = values(x)
-            better = f < best_f
-            best_x[better], best_f[better] = x[better], f[better]
+            evs = values(x)
+            f = np.array([e.value for e in evs])
+            for i in np.flatnonzero(f < best_f):
+                best_x[i], best_f[i], best_ev[i] = x[i], f[i], evs[i]
             g = int(np.argmin(best_f))
             history.append(best_f[g])
             bar.update(it + 1, best_f[g])
+    except BaseException:
+        if own_pool is not None:
+            own_pool.terminate()
+        raise
     finally:
         bar.close()
-        if pool is not None:
-            pool.shutdown()
-    theta = 10.0 ** best_x[g]
-    best = evaluate(problem, theta)
-    return TuningResult("pso", problem.objective, theta[:-1], float(theta[-1]), best.value,
-                        n * settings.iterations, time.perf_counter() - start,
-                        np.array(history), best)
+    if own_pool is not None:
+        own_pool.close()
+    return _result("pso", problem, 10.0 ** best_x[g], best_ev[g], evaluations, start, history)
 
 
 # -- CasADi ------------------------------------------------------------------------------
-
-@lru_cache(maxsize=8)
-def _casadi_objective(n: int, objective: str):
-    """``(log10 theta, S guess, problem data) -> (J, dJ/dlog10 theta, S, K, dK/dlog10 theta)``.
-
-    Built once per state count and objective; every evaluation reuses it.
-    """
-    import casadi as ca
-
-    z = ca.MX.sym("z", n + 1)
-    iu = np.triu_indices(n)
-    guess = ca.MX.sym("guess", len(iu[0]))
-    a, b = ca.MX.sym("a", n, n), ca.MX.sym("b", n, 1)
-    x0, out = ca.MX.sym("x0", n), ca.MX.sym("out", n)
-    v_scale, w_u, v_max = ca.MX.sym("v_scale"), ca.MX.sym("w_u"), ca.MX.sym("v_max")
-    p_scale, t_scale = ca.MX.sym("p_scale"), ca.MX.sym("t_scale")
-    theta = 10 ** z
-    q = ca.diag(theta[:n])
-    r = theta[n]
-    params = ca.vertcat(ca.vec(a), ca.vec(b), ca.vec(q), r, p_scale, t_scale)
-    x = care_rootfinder(n, 1)(guess, params)
-    s_up = x * p_scale
-    s = ca.MX.zeros(n, n)
-    for k, (i, j) in enumerate(zip(*iu)):
-        s[i, j] = s_up[k]
-        if i != j:
-            s[j, i] = s_up[k]
-    gain = (b.T @ s) / r  # 1 x n, voltage in units of V_ref
-    v0 = -v_scale * (gain @ x0)
-    excess = ca.fmax(0, ca.fabs(v0) / v_max - 1)
-    if objective == "paper":
-        j_val = 0.5 * (x0.T @ s @ x0)
-    elif objective == "closed_loop":
-        a_cl = a - b @ gain
-        weight = out @ out.T + w_u * (gain.T @ gain)
-        eye = ca.DM.eye(n)
-        # vec(A^T P + P A) = (I kron A^T + A^T kron I) vec(P): an exact Lyapunov solve.
-        lyap = ca.kron(eye, a_cl.T) + ca.kron(a_cl.T, eye)
-        p = ca.reshape(ca.solve(lyap, -ca.vec(weight)), n, n)
-        j_val = (x0.T @ p @ x0) * (1 + CLOSED_LOOP_PENALTY * excess**2)
-    else:  # damping: J is assembled in NumPy from eigen-sensitivities of the gain
-        j_val = DAMPING_PENALTY * excess**2
-    inputs = [z, guess, a, b, x0, out, v_scale, w_u, v_max, p_scale, t_scale]
-    names = ["z", "guess", "a", "b", "x0", "out", "v_scale", "w_u", "v_max", "p_scale",
-             "t_scale"]
-    return ca.Function(f"tune_{objective}_{n}", inputs,
-                       [j_val, ca.gradient(j_val, z), s_up, gain, ca.jacobian(gain, z), v0],
-                       names, ["j", "grad", "s", "gain", "dgain", "v0"])
-
 
 class _BudgetSpent(Exception):
     """Raised inside the optimiser's callback when the evaluation budget is used up."""
 
 
+#: Objective value returned to the optimiser where a design has no stabilising solution.
+INFEASIBLE_VALUE = 1e300
+
+
 class CasadiObjective:
-    """The CasADi objective of one problem, warm-started from solve to solve."""
+    """The CasADi objective and gradient of one problem (``z = log10 theta``).
+
+    Parameters
+    ----------
+    problem : TuningProblem
+    """
 
     def __init__(self, problem: TuningProblem):
         self.problem = problem
-        n = problem.n_states
-        self.function = _casadi_objective(n, problem.objective)
-        self.iu = np.triu_indices(n)
-        self.t_scale = float(np.max(np.abs(np.linalg.eigvals(problem.a))))
-        self.guess: np.ndarray | None = None
+        self.function = casadi_objective_function(problem.objective, problem.n_states,
+                                                  problem.n_voltages)
+        self.data = (problem.a, problem.b, problem.x0, problem.output, problem.voltage_scale,
+                     problem.voltage_weight, problem.voltage_limits_v)
         self.evaluations = 0
 
-    def _start(self, theta: np.ndarray) -> np.ndarray:
-        n = self.problem.n_states
-        s0 = kleinman_start(self.problem.a, self.problem.b, np.diag(theta[:n]),
-                            np.array([[theta[n]]]))
-        return s0[self.iu]
-
     def __call__(self, z: np.ndarray) -> tuple[float, np.ndarray]:
-        """Objective and gradient at ``z = log10(theta)``."""
+        """Objective and gradient at ``z = log10(theta)``; :data:`INFEASIBLE_VALUE` and a
+        zero gradient where the CARE has no stabilising solution.
+
+        Parameters
+        ----------
+        z : numpy.ndarray, shape (n + m,)
+        """
         self.evaluations += 1
-        theta = 10.0 ** np.asarray(z, dtype=float)
-        for attempt in range(2):
-            guess = self.guess if (attempt == 0 and self.guess is not None) \
-                else self._start(theta)
-            p_scale = max(float(np.max(np.abs(guess))), 1e-300)
-            try:
-                out = self.function(z, guess / p_scale, self.problem.a, self.problem.b,
-                                    self.problem.x0, self.problem.output,
-                                    self.problem.voltage_scale, self.problem.voltage_weight,
-                                    self.problem.voltage_limit, p_scale, self.t_scale)
-            except RuntimeError:
-                continue
-            gain = np.asarray(out[3]).ravel()
-            a_cl = self.problem.a - self.problem.b @ gain[None, :]
-            lam, right = np.linalg.eig(a_cl)
-            if lam.real.max() >= 0:  # Newton found a non-stabilising root: restart
-                continue
-            self.guess = np.asarray(out[2]).ravel()
-            value = float(out[0])
-            grad = np.asarray(out[1]).ravel()
-            if self.problem.objective == "damping":
-                d_zeta = _min_damping_gradient(lam, right, self.problem.b,
-                                               np.asarray(out[4]))
-                value += -d_zeta[0]
-                grad = grad - d_zeta[1]
-            return value, grad
-        return 1e300, np.zeros_like(z)
-
-
-def _min_damping_gradient(lam, right, b, dgain):
-    """Lowest damping ratio of ``A - b k`` and its gradient through ``dk/dz``."""
-    left = np.linalg.inv(right)  # rows are left eigenvectors, left @ right = I
-    osc = np.flatnonzero(lam.imag > 0)
-    zeta = -lam[osc].real / np.abs(lam[osc])
-    i = osc[int(np.argmin(zeta))]
-    mu = lam[i]
-    # d lambda = y^H dA x with dA = -b dk (y^H x = 1 by construction of left)
-    d_lambda = -(left[i] @ b[:, 0]) * (right[:, i] @ dgain)  # dgain: (n, n + 1)
-    sigma, omega = mu.real, mu.imag
-    mag = abs(mu)
-    d_sigma, d_omega = d_lambda.real, d_lambda.imag
-    d_zeta = -(d_sigma * mag**2 - sigma * (sigma * d_sigma + omega * d_omega)) / mag**3
-    return float(-sigma / mag), np.asarray(d_zeta).ravel()
+        z = np.asarray(z, dtype=float)
+        try:
+            j, grad = self.function(z, *self.data)
+        except RuntimeError:
+            return INFEASIBLE_VALUE, np.zeros_like(z)
+        value = float(j)
+        if not np.isfinite(value):
+            return INFEASIBLE_VALUE, np.zeros_like(z)
+        return value, np.asarray(grad, dtype=float).ravel()
 
 
 def tune_casadi(problem: TuningProblem, starts: np.ndarray | None = None,
-                max_evaluations: int = 90, seed: int = 0) -> TuningResult:
+                max_evaluations: int = CASADI_EVALUATIONS, seed: int = 0) -> TuningResult:
     """Gradient-based tuning with CasADi derivatives (L-BFGS-B on log10 of the weights).
 
     Parameters
@@ -348,7 +307,8 @@ def tune_casadi(problem: TuningProblem, starts: np.ndarray | None = None,
         Starting weights, one row each (e.g. a PSO result). Default: all weights 1, then
         seeded random points, until ``max_evaluations`` is spent.
     max_evaluations : int
-        Budget over all starts.
+        Budget of objective-and-gradient evaluations over all starts (the final NumPy
+        evaluation of the best point, for its figures, is not counted).
     seed : int
 
     Returns
@@ -357,15 +317,17 @@ def tune_casadi(problem: TuningProblem, starts: np.ndarray | None = None,
     """
     from scipy.optimize import minimize
 
-    rng = np.random.default_rng(_check_seed(seed))
-    if isinstance(max_evaluations, bool) or not isinstance(max_evaluations, int) \
-            or max_evaluations < 1:
-        raise ModelError(f"max_evaluations: must be a positive integer, got {max_evaluations!r}")
+    rng = np.random.default_rng(check_seed(seed))
+    max_evaluations = integer("max_evaluations", max_evaluations, minimum=1)
     lo, hi = np.log10(problem.lower), np.log10(problem.upper)
-    fixed = ([] if starts is None
-             else [np.log10(np.asarray(s, float)) for s in np.atleast_2d(starts)])
     if starts is None:
-        fixed.append(np.zeros(problem.dimension).clip(lo, hi))
+        fixed = [np.zeros(problem.dimension).clip(lo, hi)]
+    else:
+        starts = np.atleast_2d(np.asarray(starts, dtype=float))
+        if starts.shape[1] != problem.dimension or np.any(starts <= 0):
+            raise ModelError(f"starts: rows of {problem.dimension} positive weights, got "
+                             f"shape {starts.shape}")
+        fixed = [np.log10(s) for s in starts]
     objective = CasadiObjective(problem)
     history, best_z, best_f = [], None, np.inf
     start_time = time.perf_counter()
@@ -385,7 +347,6 @@ def tune_casadi(problem: TuningProblem, starts: np.ndarray | None = None,
         while objective.evaluations < max_evaluations:
             z0 = fixed[k] if k < len(fixed) else lo + (hi - lo) * rng.random(problem.dimension)
             k += 1
-            objective.guess = None
             left = max_evaluations - objective.evaluations
             try:
                 minimize(tracked, np.clip(z0, lo, hi), jac=True, method="L-BFGS-B",
@@ -396,15 +357,102 @@ def tune_casadi(problem: TuningProblem, starts: np.ndarray | None = None,
                 break
             if starts is not None and k >= len(fixed):
                 break
-    theta = 10.0 ** best_z
-    best = evaluate(problem, theta)
-    return TuningResult("casadi", problem.objective, theta[:-1], float(theta[-1]), best.value,
-                        objective.evaluations, time.perf_counter() - start_time,
-                        np.array(history), best)
+        if best_z is None:
+            raise ModelError("tune_casadi: no start gave a stabilising design")
+        theta = 10.0 ** best_z
+        best = evaluate(problem, theta)
+    return _result("casadi", problem, theta, best, objective.evaluations, start_time, history)
 
 
 def default_workers() -> int:
     """Processes worth using for a PSO here: the available cores, at most 2 (see bench)."""
-    return max(1, min(2, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
-                      else os.cpu_count() or 1))
+    return max(1, min(2, available_cores()))
 
+
+# -- Weights files -----------------------------------------------------------------------
+
+def weights_document(result: TuningResult, problem: TuningProblem, model) -> dict:
+    """What ``acld tune --output`` writes: the weights and what they were tuned for.
+
+    Parameters
+    ----------
+    result : TuningResult
+    problem : TuningProblem
+    model : ReducedModel
+        The model tuned on (its state and input names, frequencies, normalisation).
+
+    Returns
+    -------
+    dict
+        ``format, q (per state), r (per voltage), objective, method, value, problem,
+        model``.
+    """
+    return {"format": WEIGHTS_FORMAT, "q": result.q.tolist(), "r": result.r.tolist(),
+            "objective": result.objective, "method": result.method, "value": result.value,
+            "release_voltage_v": result.evaluation.release_voltage_v.tolist(),
+            "problem": problem.summary(),
+            "model": {"state_names": list(model.state_names),
+                      "voltage_names": list(model.input_names[model.voltage_columns]),
+                      "frequencies_hz": model.frequencies_hz.tolist(),
+                      "normalisation": model.normalisation,
+                      "reference_displacement_m": model.reference_displacement,
+                      "voltage_scale_v": model.voltage_scale,
+                      "voltage_ratings_v": list(model.voltage_ratings_v)}}
+
+
+def save_weights(path, document: dict) -> Path:
+    """Write a :func:`weights_document` as strict JSON, atomically.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+    document : dict
+    """
+    return write_text_atomic(path, dumps_json(document, indent=2) + "\n", "--output")
+
+
+def load_weights(path, n_states: int, n_voltages: int,
+                 option: str = "--weights") -> tuple[np.ndarray, np.ndarray, dict]:
+    """Read a weights file for a model of ``n_states`` states and ``n_voltages`` voltages.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+    n_states, n_voltages : int
+        The sizes the weights must have.
+    option : str
+        Name for messages.
+
+    Returns
+    -------
+    q, r : numpy.ndarray
+        Diagonals of Q (``n_states``) and R (``n_voltages``).
+    document : dict
+        The whole file.
+
+    Raises
+    ------
+    OutputError
+        If the file cannot be read or is not JSON.
+    ModelError
+        If it is not a weights file or its sizes do not match the model.
+    """
+    try:
+        document = json.loads(Path(path).read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise OutputError(f"{option}: cannot read {path} ({exc.strerror or exc})") from None
+    except ValueError as exc:
+        raise ModelError(f"{option}: {path} is not JSON ({exc})") from None
+    if not isinstance(document, dict) or document.get("format") != WEIGHTS_FORMAT:
+        raise ModelError(f"{option}: {path} is not an acld weights file "
+                         f"(format {WEIGHTS_FORMAT!r} expected)")
+    arrays = []
+    for key, size in (("q", n_states), ("r", n_voltages)):
+        try:
+            w = np.asarray(document[key], dtype=float)
+        except (KeyError, TypeError, ValueError):
+            raise ModelError(f"{option}: {key} must be a list of numbers") from None
+        if w.shape != (size,):
+            raise ModelError(f"{option}: {key} has {w.size} entries, the model needs {size}")
+        arrays.append(w)
+    return arrays[0], arrays[1], document
