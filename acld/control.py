@@ -527,7 +527,8 @@ def diagonal_weights(model, q, r) -> tuple[np.ndarray, np.ndarray]:
     """
     n, m = model.n_states, model.n_voltages
     out = []
-    for name, w, size, minimum in (("Q", q, n, "must be >= 0"), ("R", r, m, "must be > 0")):
+    rules = {"Q": "must be positive semi-definite", "R": "must be positive definite"}
+    for name, w, size in (("Q", q, n), ("R", r, m)):
         w = np.asarray(w, dtype=float)
         if w.ndim == 0:
             w = np.full(size, float(w))
@@ -536,7 +537,7 @@ def diagonal_weights(model, q, r) -> tuple[np.ndarray, np.ndarray]:
                 raise ModelError(f"{name}: needs {size} diagonal entries, got {w.size}")
             bad = w < 0 if name == "Q" else w <= 0
             if np.any(bad) or not np.all(np.isfinite(w)):
-                raise ModelError(f"{name}: diagonal entries {minimum} and finite (got "
+                raise ModelError(f"{name}: {rules[name]} (diagonal "
                                  f"{', '.join(f'{v:g}' for v in w)})")
             w = np.diag(w)
         out.append(w)

@@ -88,7 +88,7 @@ def test_two_patch_gain_equals_an_independent_care_on_the_exported_model(tmp_pat
     k = np.array(out["gain_v_per_state"])
     assert k.shape == (2, 8)
     np.testing.assert_allclose(k, k_expected, rtol=1e-9, atol=1e-9 * np.abs(k_expected).max())
-    assert len(out["peak_voltage_v"]) == 2 and out["voltage_ratings_v"] == [381.0, 200.0]
+    assert len(out["peak_voltages_v"]) == 2 and out["voltage_ratings_v"] == [381.0, 200.0]
 
 
 def test_two_patch_r_needs_one_entry_per_voltage():

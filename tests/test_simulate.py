@@ -7,8 +7,10 @@ import pytest
 
 import acld
 from acld.excitations import aperiodic_force, excite
-from acld.simulate import (Response, free_vibration, settling_time, simulate, voltage_spectrum,
-                           zoh)
+from acld.control import design_lqr
+from acld.simulate import (Response, free_vibration, settling_time, simulate,
+                           tip_force_for_deflection, voltage_spectrum, zoh)
+from tests.beams import two_patch_model
 
 
 @pytest.fixture(scope="module")
@@ -63,20 +65,27 @@ def test_voltage_spectrum_recovers_a_sine_amplitude():
     t = np.arange(10000) * 1e-4
     v = 3.0 * np.sin(2 * np.pi * 50.0 * t)
     zero = np.zeros_like(t)
-    resp = Response(t, np.zeros((t.size, 1)), zero, zero, v, zero)
+    resp = Response(t, np.zeros((t.size, 1)), zero, zero, v[:, None], zero)
     f, amp = voltage_spectrum(resp)
     assert f[np.argmax(amp)] == pytest.approx(50.0)
     assert amp.max() == pytest.approx(3.0, rel=1e-6)
 
 
-def test_impulse_equals_its_initial_state(s2):
-    a = excite(s2, None, "impulse", duration=0.05, amplitude=2e-4)
-    x0 = s2.b[:, 1] * 2e-4
-    np.testing.assert_allclose(a.states[0], x0)
-    from scipy.linalg import expm
-
-    np.testing.assert_allclose(a.states[100], expm(s2.a * a.time_s[100]) @ x0, rtol=1e-9,
-                               atol=1e-12 * np.abs(x0).max())
+def test_impulse_is_the_limit_of_a_short_pulse(s2):
+    # Independent of the impulse's initial-state shortcut: a rectangular force pulse of
+    # the same area over one short step, simulated through the zero-order hold. The
+    # difference is first order in the step (measured 2.4e-3 of the peak at 1e-5 s,
+    # 2.4e-4 at 1e-6 s).
+    amplitude, dt = 2e-4, 1e-4
+    a = excite(s2, None, "impulse", duration=0.02, dt=dt, amplitude=amplitude)
+    short = 1e-6
+    pulse = np.zeros(int(round(0.02 / short)) + 1)
+    pulse[0] = amplitude / short
+    b = simulate(s2, None, pulse, short)
+    step = int(round(dt / short))
+    late = b.tip_displacement_m[::step][10:]
+    np.testing.assert_allclose(a.tip_displacement_m[10:], late,
+                               atol=5e-4 * np.abs(late).max())
 
 
 def test_white_noise_is_seeded_and_aperiodic_is_a_sum_of_sines(s2):
@@ -102,3 +111,61 @@ def test_white_noise_is_seeded_and_aperiodic_is_a_sum_of_sines(s2):
 def test_bad_excitation_arguments(s2, kwargs, match):
     with pytest.raises(acld.ModelError, match=match):
         excite(s2, None, **kwargs)
+
+
+def _high_gain(model):
+    k, _, _ = design_lqr(model, 1.0, 0.001)
+    return k
+
+
+def test_saturation_never_exceeds_the_rating_and_reports_when():
+    model = two_patch_model()
+    k = _high_gain(model)
+    load = tip_force_for_deflection(model, 1e-3)
+    linear = free_vibration(model, k, load, duration=0.3, dt=1e-4)
+    assert np.any(np.abs(linear.voltages_v).max(axis=0) > model.voltage_ratings_v)
+    clipped = free_vibration(model, k, load, duration=0.3, dt=1e-4, saturate=True)
+    ratings = np.array(model.voltage_ratings_v)
+    assert np.all(np.abs(clipped.voltages_v) <= ratings * (1 + 1e-12))
+    summary = clipped.saturation_summary()
+    assert summary["saturated"]
+    # Where it is held, it is at the rating; elsewhere it is -K x at that sample.
+    held = clipped.saturated
+    np.testing.assert_allclose(np.abs(clipped.voltages_v[held]),
+                               np.broadcast_to(ratings, held.shape)[held])
+    free = -(clipped.states @ k.T)
+    np.testing.assert_allclose(clipped.voltages_v[~held], free[~held])
+    for i in range(2):
+        idx = np.flatnonzero(held[:, i])
+        assert summary["duration_s"][i] == pytest.approx(idx.size * 1e-4)
+        if idx.size:
+            assert summary["first_s"][i] == pytest.approx(clipped.time_s[idx[0]])
+    # Clipping takes control away: the tip settles more slowly than with the linear loop.
+    assert (np.abs(clipped.tip_displacement_m[-500:]).max()
+            > np.abs(linear.tip_displacement_m[-500:]).max())
+
+
+def test_unsaturated_run_equals_the_linear_one(s2):
+    # A gentle gain on a small release never reaches the rating: the saturating
+    # simulation must then be the linear one.
+    k, _, _ = design_lqr(s2, 1.0, 1.0)
+    load = tip_force_for_deflection(s2, 1e-5)
+    linear = free_vibration(s2, k, load, duration=0.2, dt=1e-4)
+    checked = free_vibration(s2, k, load, duration=0.2, dt=1e-4, saturate=True)
+    assert not checked.saturation_summary()["saturated"]
+    np.testing.assert_allclose(checked.states, linear.states, rtol=0, atol=1e-14 *
+                               np.abs(linear.states).max())
+    np.testing.assert_allclose(checked.voltages_v, linear.voltages_v, rtol=1e-12)
+
+
+def test_two_voltages_in_the_response():
+    model = two_patch_model()
+    k = _high_gain(model)
+    resp = excite(model, k, "aperiodic", duration=0.05, amplitude=0.01)
+    assert resp.voltages_v.shape == (resp.time_s.size, 2)
+    with pytest.raises(acld.ModelError, match="voltage_v: the response has 2 voltages"):
+        resp.voltage_v
+    f, amp = voltage_spectrum(resp, patch=1)
+    assert amp.shape == f.shape
+    with pytest.raises(acld.ModelError, match=r"gain: must have shape \(2, 8\)"):
+        simulate(model, k[:1], np.zeros(10), 1e-4)
