@@ -69,14 +69,15 @@ class _Package(types.ModuleType):
 sys.modules[__name__].__class__ = _Package
 
 
-def lqr(a, b, q, r, method: str = "scipy"):
+def lqr(a, b, q, r, method: str | None = None):
     """Linear quadratic regulator; see :func:`acld.control.lqr`.
 
     Parameters
     ----------
     a, b, q, r : array_like
         State matrix, input matrix, state weight, input weight.
-    method : {"scipy", "casadi"}
+    method : {None, "scipy", "slycot", "casadi"}
+        Riccati solver; ``None``: SLICOT where installed, else SciPy.
 
     Returns
     -------

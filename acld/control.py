@@ -68,9 +68,13 @@ def _matrix(name: str, value, shape: tuple[int, int]) -> np.ndarray:
     return m
 
 
+def _is_diagonal(m: np.ndarray) -> bool:
+    return m.shape[0] == 1 or np.count_nonzero(m) == np.count_nonzero(np.diagonal(m))
+
+
 def _smallest_eigenvalue(m: np.ndarray) -> float:
     # A diagonal weight (the common case) needs no eigen-solve.
-    if np.count_nonzero(m - np.diag(np.diagonal(m))) == 0:
+    if _is_diagonal(m):
         return float(np.diagonal(m).min())
     return float(np.linalg.eigvalsh(m).min())
 
@@ -98,7 +102,8 @@ def validate_weights(q, r, n_states: int, n_inputs: int) -> tuple[np.ndarray, np
     q = _matrix("Q", q, (n_states, n_states))
     r = _matrix("R", r, (n_inputs, n_inputs))
     for name, m in (("Q", q), ("R", r)):
-        if np.max(np.abs(m - m.T)) > 1e-12 * max(np.max(np.abs(m)), 1e-300):
+        if not np.array_equal(m, m.T) and \
+                np.max(np.abs(m - m.T)) > 1e-12 * max(np.max(np.abs(m)), 1e-300):
             raise ModelError(f"{name}: must be symmetric")
     q_min = _smallest_eigenvalue(q)
     if q_min < -1e-12 * max(np.max(np.abs(q)), 1e-300):
@@ -122,11 +127,24 @@ def care_residual(a, b, q, r, s) -> float:
     float
         ``||A^T S + S A - S B R^-1 B^T S + Q|| / (||Q|| + 2 ||A|| ||S||)``.
     """
+    return _residual(a, q, s, s @ b, _gain(r, b, s))
+
+
+def _gain(r, b, s) -> np.ndarray:
+    """``K = R^-1 B^T S`` (a division where ``R`` is diagonal)."""
+    bts = b.T @ s
+    if _is_diagonal(r):
+        return bts / np.diagonal(r)[:, None]
+    return np.linalg.solve(r, bts)
+
+
+def _residual(a, q, s, sb, k) -> float:
+    # S B R^-1 B^T S = (S B) K.
     sa = s @ a
-    sb = s @ b
-    res = sa.T + sa - sb @ np.linalg.solve(r, sb.T) + q
-    scale = np.linalg.norm(q) + 2 * np.linalg.norm(a) * np.linalg.norm(s)
-    return float(np.linalg.norm(res) / max(scale, 1e-300))
+    res = sa.T + sa - sb @ k + q
+    frobenius = lambda m: np.sqrt(np.vdot(m, m))  # noqa: E731
+    scale = frobenius(q) + 2 * frobenius(a) * frobenius(s)
+    return float(frobenius(res) / max(scale, 1e-300))
 
 
 def _uncontrollable_unstable(a, b) -> list[complex]:
@@ -282,8 +300,8 @@ def lqr(a, b, q, r, method: str | None = None):
     q, r = validate_weights(q, r, n, b.shape[1])
     s = solve_care(a, b, q, r, method)
     s = 0.5 * (s + s.T)
-    k = np.linalg.solve(r, b.T @ s)
-    residual = care_residual(a, b, q, r, s)
+    k = _gain(r, b, s)
+    residual = _residual(a, q, s, s @ b, k)
     if not np.all(np.isfinite(s)) or residual > RESIDUAL_TOLERANCE:
         raise _no_stabilising(a, b, f"{method}: relative residual {residual:.2e}")
     e = np.linalg.eigvals(a - b @ k)

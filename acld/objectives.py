@@ -286,7 +286,7 @@ class TuningProblem:
         theta : array_like, shape (n + m,)
         """
         theta = np.asarray(theta, dtype=float)
-        if theta.shape != (self.dimension,):
+        if theta.shape != (self.a.shape[0] + self.b.shape[1],):
             raise ModelError(f"theta: needs {self.dimension} entries ({self.n_states} q, "
                              f"{self.n_voltages} r), got shape {theta.shape}")
         return theta[:self.n_states], theta[self.n_states:]
@@ -436,6 +436,11 @@ def voltage_excess(release_voltage_v, limit_v) -> np.ndarray:
     return np.maximum(0.0, np.abs(np.asarray(release_voltage_v)) / np.asarray(limit_v) - 1.0)
 
 
+def _failed(problem: TuningProblem) -> Evaluation:
+    n, m = problem.n_states, problem.n_voltages
+    return Evaluation(np.inf, np.zeros((m, n)), np.full(m, np.nan), np.zeros(0), False)
+
+
 def evaluate(problem: TuningProblem, theta, method: str | None = None) -> Evaluation:
     """Evaluate one design with NumPy/SciPy (the reference path, and the PSO's).
 
@@ -453,16 +458,14 @@ def evaluate(problem: TuningProblem, theta, method: str | None = None) -> Evalua
         ``value = inf`` where the Riccati equation has no stabilising solution.
     """
     q, r = problem.split(theta)
-    n, m = problem.n_states, problem.n_voltages
     a, b = problem.a, problem.b
-    failed = Evaluation(np.inf, np.zeros((m, n)), np.full(m, np.nan), np.zeros(0), False)
-    if np.any(r <= 0) or np.any(q < 0):
-        return failed
+    if r.min() <= 0 or q.min() < 0:
+        return _failed(problem)
     try:
         s = solve_care(a, b, np.diag(q), np.diag(r), default_method() if method is None
-                          else method)
+                       else method)
     except (AcldError, np.linalg.LinAlgError, ValueError):
-        return failed
+        return _failed(problem)
     k = (b.T @ s) / r[:, None]
     a_cl = a - b @ k
     lam = np.linalg.eigvals(a_cl)
@@ -474,7 +477,8 @@ def evaluate(problem: TuningProblem, theta, method: str | None = None) -> Evalua
     if not stable:
         return Evaluation(np.inf, gain_v, v0, zeta, False)
     design = SimpleNamespace(s=0.5 * (s + s.T), k=k, a_cl=a_cl, release_voltage_v=v0)
-    value = float(get_objective(problem.objective).formula(NumpyOps, problem, design))
+    # (make_problem checked the name.)
+    value = float(OBJECTIVES[problem.objective].formula(NumpyOps, problem, design))
     return Evaluation(value if np.isfinite(value) else np.inf, gain_v, v0, zeta, stable)
 
 

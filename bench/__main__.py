@@ -13,7 +13,7 @@ import platform
 import tempfile
 from pathlib import Path
 
-from . import core, fitting, large, lqg, reduction, tuning
+from . import control, core, fitting, large, lqg, reduction, tuning
 
 TARGETS = {
     "numpy_over_lambdify_loop_at_1e5": (">=", 10.0),
@@ -34,6 +34,12 @@ TARGETS = {
     "fit_4_terms_max_modulus_error": ("<=", 0.06),
     "fit_4_terms_max_loss_factor_error": ("<=", 0.20),
     "lqg_design_and_full_check_s": ("<", 0.5),
+    "acld_lqr_over_fastest_care_8": ("<=", 1.2),
+    "acld_lqr_over_fastest_care_40": ("<=", 1.2),
+    "acld_lqr_over_fastest_care_80": ("<=", 1.2),
+    "casadi_value_and_gradient_over_fastest_care_40": ("<=", 3.0),
+    "tune_casadi_20_modes_s": ("<", 10.0),
+    "mimo_objective_eval_over_fastest_care": ("<=", 2.0),
 }
 
 
@@ -48,7 +54,8 @@ def main(argv=None) -> int:
                 ("reduction", reduction.reduction_times), ("lqr", reduction.lqr_times),
                 ("large_mesh", large.large_mesh_modes), ("large_reduce", large.cli_reduce_4000),
                 ("lqg", lqg.lqg_times),
-                ("tuning", tuning.tuning_times), ("reproduce", tuning.reproduce_time),
+                ("tuning", tuning.tuning_times), ("riccati", control.care_side_by_side),
+                ("mimo", control.mimo_objective), ("reproduce", tuning.reproduce_time),
                 ("ghm_fit", fitting.ghm_fit_times)]
     for name, fn in sections:
         print(f"== {name}", flush=True)

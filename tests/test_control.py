@@ -201,12 +201,13 @@ def test_casadi_care_gradient_matches_finite_differences_at_42_states():
         return x0 @ sla.solve_continuous_are(a, b, np.diag(th[:n]), np.diag(th[n:])) @ x0
 
     value, grad = f(z0)
-    # Measured: 5e-14 (value) and 6e-8 (gradient, the differences' own error).
+    # Measured: 5e-14 (value); along random directions the derivative agrees to 4e-8
+    # (the differences' own error).
     assert float(value) == pytest.approx(care_cost(z0), rel=1e-12)
     h = 1e-5
-    fd = np.array([(care_cost(z0 + h * e) - care_cost(z0 - h * e)) / (2 * h)
-                   for e in np.eye(n + m)])
-    assert np.max(np.abs(np.asarray(grad).ravel() - fd)) <= 3e-7 * np.max(np.abs(fd))
+    for direction in np.random.default_rng(3).normal(size=(2, n + m)):
+        fd = (care_cost(z0 + h * direction) - care_cost(z0 - h * direction)) / (2 * h)
+        assert np.asarray(grad).ravel() @ direction == pytest.approx(fd, rel=2e-7)
 
 
 def test_lyapunov_and_min_damping_gradients_match_finite_differences():

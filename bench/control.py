@@ -1,0 +1,123 @@
+"""Benchmarks of the Riccati path and the tuning objectives (one BLAS thread).
+
+Side by side in one run: SciPy's CARE, SLICOT's (``slycot``, where installed),
+python-control's ``lqr`` (where installed) and ``acld.lqr`` at 8, 40 and 80 states; the
+CasADi objective's value and gradient at 40 states; a CasADi tuning run on a 20-mode
+model; one two-voltage objective evaluation. Every ratio divides two timings of this run.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.util
+import inspect
+import time
+
+import numpy as np
+import scipy.linalg as sla
+
+import acld
+from acld.control import lqr, slycot_available
+from acld.objectives import evaluate, make_problem
+from acld.tune import CasadiObjective, tune_casadi
+
+from .timing import median_seconds
+
+#: Element count of the finer structure-1 mesh the 20- and 40-mode models come from.
+FINE_ELEMENTS = 80
+
+
+def large_model(n_modes: int, elements: int = FINE_ELEMENTS):
+    """Structure 1 on a finer mesh, ``n_modes`` retained modes (``2 n_modes`` states).
+
+    Reduced from the full model's own modes: ``reduce_model(..., method="modal")`` where
+    the pipeline has it, else the same modal truncation of the full GHM state space
+    (the dynamic condensation does not converge for 20 modes).
+    """
+    cfg = dataclasses.replace(acld.paper_config("structure1"), elements=elements)
+    if "method" in inspect.signature(acld.reduce_model).parameters:
+        return acld.reduce_model(cfg, n_modes=n_modes, method="modal").reduced
+    from acld.statespace import full_state_space
+    from acld.truncate import modal_truncation
+
+    reduced = modal_truncation(full_state_space(acld.build_model(cfg)), n_modes)
+    return dataclasses.replace(
+        reduced, voltage_ratings_v=tuple(p.piezo.voltage_rating_v for p in cfg.patches))
+
+
+def _bare_cares(a, b, q, r) -> dict:
+    out = {"scipy": lambda: sla.solve_continuous_are(a, b, q, r)}
+    if slycot_available():
+        from slycot import sb02md, sb02mt
+
+        n, m = b.shape
+
+        def slicot():
+            g = sb02mt(n, m, np.array(b, order="F"), np.array(r, order="F"))[-1]
+            return sb02md(n, np.array(a, order="F"), g, np.array(q, order="F"), "C")
+
+        out["slycot"] = slicot
+    if importlib.util.find_spec("control") is not None:
+        import control
+
+        out["python_control_lqr"] = lambda: control.lqr(a, b, q, r)
+    return out
+
+
+def care_side_by_side(sizes=(4, 20, 40)) -> dict:
+    """CARE and LQR wall times at ``2 * n_modes`` states, and ``acld.lqr`` over the
+    fastest bare CARE."""
+    results = {}
+    for n_modes in sizes:
+        model = acld.reduce_model(acld.paper_config("structure1")).reduced if n_modes == 4 \
+            else large_model(n_modes)
+        a, b = model.a, model.control_input_matrix()
+        n = a.shape[0]
+        q, r = np.eye(n), 0.01 * np.eye(b.shape[1])
+        times = {name: median_seconds(fn, 5) for name, fn in _bare_cares(a, b, q, r).items()}
+        for name, t in times.items():
+            results[f"{name}_care_s_{n}"] = t
+        acld_t = median_seconds(lambda: lqr(a, b, q, r), 5)
+        results[f"acld_lqr_s_{n}"] = acld_t
+        fastest = min(t for k, t in times.items() if k != "python_control_lqr")
+        results[f"acld_lqr_over_fastest_care_{n}"] = acld_t / fastest
+        if "python_control_lqr" in times:
+            results[f"acld_lqr_over_python_control_lqr_{n}"] = acld_t / times[
+                "python_control_lqr"]
+        if n == 40:
+            problem = make_problem(model)
+            cas = CasadiObjective(problem)
+            z = np.zeros(problem.dimension)
+            start = time.perf_counter()
+            cas(z)
+            results["casadi_objective_first_call_s_40"] = time.perf_counter() - start
+            t = median_seconds(lambda: cas(z), 5)
+            results["casadi_value_and_gradient_s_40"] = t
+            results["casadi_value_and_gradient_over_fastest_care_40"] = t / fastest
+            results["casadi_value_and_gradient_over_scipy_care_40"] = t / times["scipy"]
+            start = time.perf_counter()
+            run = tune_casadi(problem)
+            results["tune_casadi_20_modes_s"] = time.perf_counter() - start
+            results["tune_casadi_20_modes_evaluations"] = run.evaluations
+    return results
+
+
+def mimo_objective() -> dict:
+    """One closed-loop objective evaluation on a two-patch beam (2 voltages, 8 states)
+    against one bare CARE of the same size."""
+    s1 = acld.paper_config("structure1")
+    element = s1.beam.length / 12
+    patches = tuple(dataclasses.replace(s1.patches[0], start=start * element,
+                                        length=2 * element) for start in (1, 5))
+    model = acld.reduce_model(dataclasses.replace(s1, elements=12, patches=patches)).reduced
+    problem = make_problem(model)
+    theta = np.r_[np.full(8, 3.0), 0.05, 0.2]
+    q, r = np.diag(theta[:8]), np.diag(theta[8:])
+    bare = {name: median_seconds(fn, 7) for name, fn in
+            _bare_cares(problem.a, problem.b, q, r).items() if name != "python_control_lqr"}
+    t = median_seconds(lambda: evaluate(problem, theta), 7)
+    out = {f"mimo_bare_{k}_care_s": v for k, v in bare.items()}
+    out["mimo_objective_eval_s"] = t
+    out["mimo_objective_eval_over_scipy_care"] = t / bare["scipy"]
+    out["mimo_objective_eval_over_fastest_care"] = t / min(bare.values())
+    return out
