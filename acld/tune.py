@@ -37,7 +37,7 @@ from .checks import integer, number, seed as check_seed
 from .errors import ModelError, OutputError
 from .files import dumps_json, write_text_atomic
 from .objectives import Evaluation, TuningProblem, casadi_objective_function, evaluate
-from .pool import WorkerPool, available_cores
+from .pool import WorkerPool, available_cores, check_workers
 
 METHODS = ("pso", "casadi", "both")
 #: Default CasADi evaluation budget (a tenth of the paper's 900 PSO evaluations).
@@ -192,7 +192,7 @@ def pso(problem: TuningProblem, settings: PSOSettings = PSOSettings(), seed: int
     settings.validate()
     rng = np.random.default_rng(check_seed(seed))
     if pool is None:
-        workers = integer("workers", workers, minimum=1, maximum=available_cores())
+        workers = check_workers(workers)
     lo, hi = np.log10(problem.lower), np.log10(problem.upper)
     n, dim = settings.particles, problem.dimension
     x = lo + (hi - lo) * rng.random((n, dim))
