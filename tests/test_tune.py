@@ -3,6 +3,7 @@ on one and two voltages, weights files."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -66,6 +67,26 @@ def test_casadi_value_and_gradient_match_scipy_finite_differences(s1, objective,
                     - evaluate(problem, 10 ** (z - h * e)).value) / (2 * h)
                    for e in np.eye(z.size)])
     assert np.max(np.abs(g - fd)) <= 1e-5 * np.max(np.abs(fd))
+
+
+@pytest.mark.parametrize("objective", ["closed_loop", "paper"])
+def test_casadi_gradient_at_40_states_matches_finite_differences(objective):
+    # Structure 1 on a 40-element mesh, 20 modes truncated from the full GHM model's own
+    # modes. Along random directions; measured within 2.2e-7 (h = 1e-5).
+    from acld.statespace import full_state_space
+    from acld.truncate import modal_truncation
+
+    config = dataclasses.replace(acld.paper_config("structure1"), elements=40)
+    model = modal_truncation(full_state_space(acld.build_model(config)), 20)
+    problem = make_problem(model, objective, voltage_limit_v=381.0)
+    z = np.log10(np.r_[np.linspace(0.5, 20.0, 40), 0.07])
+    f, g = CasadiObjective(problem)(z)
+    assert f == pytest.approx(evaluate(problem, 10 ** z).value, rel=1e-12)
+    h = 1e-5
+    for d in np.random.default_rng(1).normal(size=(2, problem.dimension)):
+        fd = (evaluate(problem, 10 ** (z + h * d)).value
+              - evaluate(problem, 10 ** (z - h * d)).value) / (2 * h)
+        assert g @ d == pytest.approx(fd, rel=1e-6)
 
 
 def test_an_objective_is_one_registered_function(s1, monkeypatch):
