@@ -39,6 +39,7 @@ TARGETS = {
     "acld_lqr_over_fastest_care_80": ("<=", 1.2),
     "casadi_value_and_gradient_over_fastest_care_40": ("<=", 3.0),
     "tune_casadi_20_modes_s": ("<", 10.0),
+    "cli_tune_casadi_20_modes_s": ("<", 10.0),
     "mimo_objective_eval_over_fastest_care": ("<=", 2.0),
 }
 
@@ -55,8 +56,8 @@ def main(argv=None) -> int:
                 ("large_mesh", large.large_mesh_modes), ("large_reduce", large.cli_reduce_4000),
                 ("lqg", lqg.lqg_times),
                 ("tuning", tuning.tuning_times), ("riccati", control.care_side_by_side),
-                ("mimo", control.mimo_objective), ("reproduce", tuning.reproduce_time),
-                ("ghm_fit", fitting.ghm_fit_times)]
+                ("mimo", control.mimo_objective), ("cli_tune", control.cli_tune_20_modes),
+                ("reproduce", tuning.reproduce_time), ("ghm_fit", fitting.ghm_fit_times)]
     for name, fn in sections:
         print(f"== {name}", flush=True)
         figures = fn()

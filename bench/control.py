@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import dataclasses
 import importlib.util
-import inspect
 import time
 
 import numpy as np
@@ -30,19 +29,10 @@ FINE_ELEMENTS = 80
 def large_model(n_modes: int, elements: int = FINE_ELEMENTS):
     """Structure 1 on a finer mesh, ``n_modes`` retained modes (``2 n_modes`` states).
 
-    Reduced from the full model's own modes: ``reduce_model(..., method="modal")`` where
-    the pipeline has it, else the same modal truncation of the full GHM state space
-    (the dynamic condensation does not converge for 20 modes).
+    Reduced from the full model's own modes (``reduce_model``'s default route).
     """
     cfg = dataclasses.replace(acld.paper_config("structure1"), elements=elements)
-    if "method" in inspect.signature(acld.reduce_model).parameters:
-        return acld.reduce_model(cfg, n_modes=n_modes, method="modal").reduced
-    from acld.statespace import full_state_space
-    from acld.truncate import modal_truncation
-
-    reduced = modal_truncation(full_state_space(acld.build_model(cfg)), n_modes)
-    return dataclasses.replace(
-        reduced, voltage_ratings_v=tuple(p.piezo.voltage_rating_v for p in cfg.patches))
+    return acld.reduce_model(cfg, n_modes=n_modes).reduced
 
 
 def _bare_cares(a, b, q, r) -> dict:
@@ -100,6 +90,25 @@ def care_side_by_side(sizes=(4, 20, 40)) -> dict:
             results["tune_casadi_20_modes_s"] = time.perf_counter() - start
             results["tune_casadi_20_modes_evaluations"] = run.evaluations
     return results
+
+
+def cli_tune_20_modes(elements: int = 40) -> dict:
+    """Wall time of the whole process ``acld tune CONFIG --modes 20 --method casadi`` on
+    structure 1 meshed with ``elements`` elements (model building included)."""
+    import subprocess
+    import sys
+    import tempfile
+    from pathlib import Path
+
+    text = (Path(acld.__file__).parent / "data" / "structure1.toml").read_text()
+    text = text.replace("elements = 8", f"elements = {elements}")
+    with tempfile.TemporaryDirectory() as tmp:
+        config = Path(tmp) / "fine.toml"
+        config.write_text(text)
+        start = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "acld.cli", "tune", str(config), "--modes", "20",
+                        "--method", "casadi", "--json"], check=True, capture_output=True)
+        return {"cli_tune_casadi_20_modes_s": time.perf_counter() - start}
 
 
 def mimo_objective() -> dict:

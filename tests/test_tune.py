@@ -73,12 +73,9 @@ def test_casadi_value_and_gradient_match_scipy_finite_differences(s1, objective,
 def test_casadi_gradient_at_40_states_matches_finite_differences(objective):
     # Structure 1 on a 40-element mesh, 20 modes truncated from the full GHM model's own
     # modes. Along random directions; measured within 2.2e-7 (h = 1e-5).
-    from acld.statespace import full_state_space
-    from acld.truncate import modal_truncation
-
     config = dataclasses.replace(acld.paper_config("structure1"), elements=40)
-    model = modal_truncation(full_state_space(acld.build_model(config)), 20)
-    problem = make_problem(model, objective, voltage_limit_v=381.0)
+    model = acld.reduce_model(config, n_modes=20).reduced
+    problem = make_problem(model, objective)
     z = np.log10(np.r_[np.linspace(0.5, 20.0, 40), 0.07])
     f, g = CasadiObjective(problem)(z)
     assert f == pytest.approx(evaluate(problem, 10 ** z).value, rel=1e-12)
