@@ -6,6 +6,22 @@ from functools import lru_cache
 
 import acld
 
+_PATCH = """
+[[patches]]
+start = {start}
+length = 0.0436
+[patches.viscoelastic]
+thickness = 0.00025
+density = 1250.0
+g_inf = 5.0e5
+ghm = [ {{ alpha = 6.0, zeta = 4.0, omega = 1.0e4 }} ]
+[patches.piezo]
+thickness = 0.000762
+youngs_modulus = 7.4e10
+density = 7600.0
+d31 = -1.75e-10
+{rating}"""
+
 #: Two patches (elements 2-3 and 6-7 of 12) on the paper's 0.2616 m beam, with the paper's
 #: materials (Table 1); the second patch has a 200 V actuator rating.
 TWO_PATCH_TOML = """
@@ -18,36 +34,8 @@ density = 2700.0
 
 [mesh]
 elements = 12
-
-[[patches]]
-start = 0.0218
-length = 0.0436
-[patches.viscoelastic]
-thickness = 0.00025
-density = 1250.0
-g_inf = 5.0e5
-ghm = [ { alpha = 6.0, zeta = 4.0, omega = 1.0e4 } ]
-[patches.piezo]
-thickness = 0.000762
-youngs_modulus = 7.4e10
-density = 7600.0
-d31 = -1.75e-10
-
-[[patches]]
-start = 0.109
-length = 0.0436
-[patches.viscoelastic]
-thickness = 0.00025
-density = 1250.0
-g_inf = 5.0e5
-ghm = [ { alpha = 6.0, zeta = 4.0, omega = 1.0e4 } ]
-[patches.piezo]
-thickness = 0.000762
-youngs_modulus = 7.4e10
-density = 7600.0
-d31 = -1.75e-10
-max_voltage = 200.0
-"""
+""" + _PATCH.format(start=0.0218, rating="") + _PATCH.format(start=0.109,
+                                                              rating="max_voltage = 200.0")
 
 
 @lru_cache(maxsize=1)
