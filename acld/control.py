@@ -311,6 +311,63 @@ def lqr(a, b, q, r, method: str | None = None):
     return k, s, e
 
 
+# -- Lyapunov equations sharing one Schur form ------------------------------------------
+
+class _SchurCache:
+    """The real Schur form of the last matrix a Lyapunov equation was solved for.
+
+    One tuning evaluation solves three Lyapunov equations on the same closed loop (the
+    cost, its adjoint, the CARE adjoint); they share one factorisation. A matrix that
+    differs from the cached one by rounding only (the closed loop recomputed elsewhere)
+    reuses it: the solve's backward error stays at that rounding level.
+    """
+
+    def __init__(self):
+        self.a = self.t = self.u = None
+
+    def factor(self, a: np.ndarray):
+        if self.a is None or self.a.shape != a.shape or \
+                np.max(np.abs(self.a - a)) > 1e-13 * max(np.max(np.abs(a)), 1e-300):
+            self.t, self.u = sla.schur(a, output="real")
+            self.a = a.copy()
+        return self.t, self.u
+
+
+_SCHUR = _SchurCache()
+
+
+def solve_lyapunov(a, c, transpose: bool = False) -> np.ndarray:
+    """``X`` with ``A X + X A^T + C = 0``, or ``A^T X + X A + C = 0`` if ``transpose``
+    (Bartels-Stewart on the real Schur form of ``A``, shared with the previous call
+    on the same ``A``).
+
+    Parameters
+    ----------
+    a, c : numpy.ndarray
+        ``(n, n)``.
+    transpose : bool
+        Which of the two equations.
+
+    Returns
+    -------
+    numpy.ndarray
+
+    Raises
+    ------
+    NumericalError
+        If LAPACK's ``trsyl`` reports a failure (eigenvalues of ``A`` and ``-A`` close).
+    """
+    from scipy.linalg.lapack import dtrsyl
+
+    t, u = _SCHUR.factor(np.asarray(a, dtype=float))
+    f = -(u.T @ c @ u)
+    y, scale, info = dtrsyl(t, t, f, trana="T" if transpose else "N",
+                            tranb="N" if transpose else "T")
+    if info < 0:
+        raise NumericalError(f"Lyapunov: trsyl argument {-info} invalid")
+    return u @ (y * scale) @ u.T
+
+
 # -- CasADi blocks -----------------------------------------------------------------------
 
 def _sym(m: np.ndarray) -> np.ndarray:
@@ -350,7 +407,7 @@ def _callback_class():
         def eval(self, arg):
             # An exception raised here would be printed by CasADi: a failure returns NaN
             # and leaves the exception (with its figures) in ``last_failure``.
-            args = [np.asarray(x, dtype=float).reshape(s) for x, s in zip(arg, self.shapes_in)]
+            args = [x.full().reshape(s) for x, s in zip(arg, self.shapes_in)]
             self.last_failure = None
             try:
                 if not all(np.all(np.isfinite(x)) for x in args):
@@ -359,7 +416,7 @@ def _callback_class():
             except (AcldError, np.linalg.LinAlgError, ValueError) as exc:
                 self.last_failure = exc
                 values = [np.full(s, np.nan) for s in self.shapes_out]
-            return [ca.DM(np.asarray(v, dtype=float).reshape(s)) for v, s
+            return [np.asarray(v, dtype=float).reshape(s) for v, s
                     in zip(values, self.shapes_out)]
 
         def has_reverse(self, nadj):
@@ -376,19 +433,27 @@ def _callback_class():
     return Numeric
 
 
-def _care_value(a, b, q, r):
+#: Solvers behind :func:`care_function`'s value: our Schur form, or SLICOT's.
+CARE_FUNCTION_SOLVERS = ("schur", "slycot")
+
+
+def _care_value_schur(a, b, q, r):
     return [solve_care_schur(a, b, _sym(q), _sym(r))]
+
+
+def _care_value_slycot(a, b, q, r):
+    return [_solve_slycot(a, b, _sym(q), _sym(r))]
 
 
 def _care_reverse(a, b, q, r, s, s_bar):
     k = np.linalg.solve(r, b.T @ s)
-    lam = sla.solve_continuous_lyapunov(a - b @ k, -_sym(s_bar))
+    lam = solve_lyapunov(a - b @ k, _sym(s_bar))
     sl = s @ lam
     return [2 * sl, -2 * sl @ k.T, lam, k @ lam @ k.T]
 
 
 @lru_cache(maxsize=32)
-def care_function(n: int, m: int):
+def care_function(n: int, m: int, solver: str = "schur"):
     """CasADi function ``(A, B, Q, R) -> S``, the stabilising CARE solution, with an exact
     reverse-mode derivative (module docstring). Built once per size and cached.
 
@@ -396,6 +461,9 @@ def care_function(n: int, m: int):
     ----------
     n, m : int
         States and inputs.
+    solver : {"schur", "slycot"}
+        The value's solver: :func:`solve_care_schur` (``lqr(method="casadi")``), or
+        SLICOT's (faster; the tuner's where installed). The derivative is the same.
 
     Returns
     -------
@@ -403,17 +471,19 @@ def care_function(n: int, m: int):
         Returns NaN where no stabilising solution exists (:func:`solve_care_casadi` then
         raises with the figures).
     """
+    value = {"schur": _care_value_schur, "slycot": _care_value_slycot}[
+        one_of("solver", solver, CARE_FUNCTION_SOLVERS)]
     numeric = _callback_class()
-    return numeric(f"care_{n}_{m}", [(n, n), (n, m), (n, n), (m, m)], [(n, n)],
-                   _care_value, _care_reverse)
+    return numeric(f"care_{solver}_{n}_{m}", [(n, n), (n, m), (n, n), (m, m)], [(n, n)],
+                   value, _care_reverse)
 
 
 def _lyapunov_value(a_cl, w):
-    return [sla.solve_continuous_lyapunov(a_cl.T, -_sym(w))]
+    return [solve_lyapunov(a_cl, _sym(w), transpose=True)]
 
 
 def _lyapunov_reverse(a_cl, w, p, p_bar):
-    lam = sla.solve_continuous_lyapunov(a_cl, -_sym(p_bar))
+    lam = solve_lyapunov(a_cl, _sym(p_bar))
     return [2 * p @ lam, lam]
 
 

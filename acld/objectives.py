@@ -11,7 +11,8 @@ withdrawn.
 Each objective is written once, as a formula over a small set of operations
 (:class:`NumpyOps` or :class:`CasadiOps`): evaluated with NumPy/SciPy it is the PSO's
 objective and the reference; built with CasADi it gives the same value and its exact
-gradient by reverse mode through :func:`acld.control.care_function`,
+gradient by reverse mode through :func:`acld.control.care_function` (its value from
+SLICOT where installed, else our Schur solver),
 :func:`acld.control.lyapunov_function` and :func:`acld.control.min_damping_function`
 (implicit-function-theorem adjoints, one Lyapunov solve each). Adding an objective is one
 decorated function in this file; an unknown name raises.
@@ -53,7 +54,8 @@ import numpy as np
 
 from .checks import number, one_of
 from .control import (care_function, default_method, lyapunov_function,
-                      min_damping_function, solve_care)
+                      min_damping_function, slycot_available, solve_care,
+                      solve_lyapunov)
 from .errors import AcldError, ModelError
 from .modal import oscillatory_indices
 from .models import TIP_DISPLACEMENT, TIP_VELOCITY, ReducedModel
@@ -143,9 +145,7 @@ class NumpyOps:
     @staticmethod
     def lyapunov(a_cl, w):
         """``P`` with ``A_cl^T P + P A_cl + W = 0``."""
-        import scipy.linalg as sla
-
-        return sla.solve_continuous_lyapunov(a_cl.T, -w)
+        return solve_lyapunov(a_cl, w, transpose=True)
 
     @staticmethod
     def min_damping(a_cl):
@@ -513,7 +513,8 @@ def _casadi_objective_function(name: str, n: int, m: int):
                               voltage_limits_v=ca.MX.sym("voltage_limits_v", m))
         theta = 10 ** z
         q, r = theta[:n], theta[n:]
-        s = care_function(n, m)(sym.a, sym.b, ca.diag(q), ca.diag(r))
+        solver = "slycot" if slycot_available() else "schur"
+        s = care_function(n, m, solver)(sym.a, sym.b, ca.diag(q), ca.diag(r))
         k = ca.diag(1 / r) @ (sym.b.T @ s)
         design = SimpleNamespace(s=s, k=k, a_cl=sym.a - sym.b @ k,
                                  release_voltage_v=-sym.voltage_scale * (k @ sym.x0))
