@@ -29,7 +29,11 @@ SciPy.
 
 :func:`lyapunov_function` and :func:`min_damping_function` are the two other blocks of
 the tuning objectives, with derivatives by the same argument (a Lyapunov adjoint, and
-first-order eigenvalue perturbation ``d lambda = y^H dA x``).
+first-order eigenvalue perturbation ``d lambda = y^H dA x``). The Lyapunov equations of
+one evaluation (the cost, its adjoint, the CARE's adjoint) are on the same closed loop
+and share one real Schur form (:func:`solve_lyapunov`). The tuner takes the CARE value
+from SLICOT where installed (``care_function(..., solver="slycot")``); the derivative
+does not depend on which solver found ``S``.
 """
 
 from __future__ import annotations
