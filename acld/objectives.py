@@ -42,6 +42,11 @@ Voltage limits and the release deflection
     0.2616 m beam, a free-vibration amplitude a lab rig reaches and a controller must
     handle without exceeding its rating. (The previous default, 200 V per 0.1 mm, let the
     tuned designs ask about 1800 V per mm of a 381 V actuator.)
+
+    The limit applies to the voltage at release, ``V_i(0)``, not to its peak: the PSO
+    design for structure 1 asks 382 V at release and 652 V 12.6 ms later (velocity
+    feedback grows as the beam swings). ``acld lqr`` warns when a simulated peak exceeds a
+    rating and ``--saturate`` shows what clipping does.
 """
 
 from __future__ import annotations
@@ -134,29 +139,59 @@ class NumpyOps:
 
     @staticmethod
     def outer(x):
-        """``x x^T``."""
+        """``x x^T``.
+
+        Parameters
+        ----------
+        x
+            Vector.
+        """
         return np.outer(x, x)
 
     @staticmethod
     def quad(m, x):
-        """``x^T M x``."""
+        """``x^T M x``.
+
+        Parameters
+        ----------
+        m, x
+            Matrix and vector.
+        """
         return float(x @ m @ x)
 
     @staticmethod
     def lyapunov(a_cl, w):
-        """``P`` with ``A_cl^T P + P A_cl + W = 0``."""
+        """``P`` with ``A_cl^T P + P A_cl + W = 0``.
+
+        Parameters
+        ----------
+        a_cl, w
+            Closed-loop state matrix and the (symmetric) weight.
+        """
         return solve_lyapunov(a_cl, w, transpose=True)
 
     @staticmethod
     def min_damping(a_cl):
-        """Lowest damping ratio of the oscillatory eigenvalues of ``A_cl``."""
+        """Lowest damping ratio of the oscillatory eigenvalues of ``A_cl``.
+
+        Parameters
+        ----------
+        a_cl
+            Closed-loop state matrix.
+        """
         lam = np.linalg.eigvals(a_cl)
         lam = lam[oscillatory_indices(lam)]
         return float((-lam.real / np.abs(lam)).min()) if lam.size else np.nan
 
     @staticmethod
     def excess_squared(voltage_v, limit_v):
-        """``sum_i max(0, |V_i| / V_max,i - 1)^2``."""
+        """``sum_i max(0, |V_i| / V_max,i - 1)^2``.
+
+        Parameters
+        ----------
+        voltage_v, limit_v
+            Voltages (V) and their limits (V).
+        """
         return float(np.sum(np.maximum(0.0, np.abs(voltage_v) / limit_v - 1.0) ** 2))
 
 
@@ -165,29 +200,59 @@ class CasadiOps:
 
     @staticmethod
     def outer(x):
-        """``x x^T``."""
+        """``x x^T``.
+
+        Parameters
+        ----------
+        x
+            Vector.
+        """
         return x @ x.T
 
     @staticmethod
     def quad(m, x):
-        """``x^T M x``."""
+        """``x^T M x``.
+
+        Parameters
+        ----------
+        m, x
+            Matrix and vector.
+        """
         import casadi as ca
 
         return ca.bilin(m, x, x)
 
     @staticmethod
     def lyapunov(a_cl, w):
-        """``P`` with ``A_cl^T P + P A_cl + W = 0`` (:func:`acld.control.lyapunov_function`)."""
+        """``P`` with ``A_cl^T P + P A_cl + W = 0`` (:func:`acld.control.lyapunov_function`).
+
+        Parameters
+        ----------
+        a_cl, w
+            Closed-loop state matrix and the (symmetric) weight.
+        """
         return lyapunov_function(a_cl.shape[0])(a_cl, w)
 
     @staticmethod
     def min_damping(a_cl):
-        """Lowest oscillatory damping ratio (:func:`acld.control.min_damping_function`)."""
+        """Lowest oscillatory damping ratio (:func:`acld.control.min_damping_function`).
+
+        Parameters
+        ----------
+        a_cl
+            Closed-loop state matrix.
+        """
         return min_damping_function(a_cl.shape[0])(a_cl)
 
     @staticmethod
     def excess_squared(voltage_v, limit_v):
-        """``sum_i max(0, |V_i| / V_max,i - 1)^2``."""
+        """``sum_i max(0, |V_i| / V_max,i - 1)^2``.
+
+        Parameters
+        ----------
+        voltage_v, limit_v
+            Voltages (V) and their limits (V).
+        """
         import casadi as ca
 
         return ca.sumsqr(ca.fmax(0, ca.fabs(voltage_v) / limit_v - 1))
