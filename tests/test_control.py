@@ -241,3 +241,25 @@ def test_lyapunov_and_min_damping_gradients_match_finite_differences():
     h = 1e-6
     fd = (reference(h) - reference(-h)) / (2 * h)
     assert float(grad) == pytest.approx(fd, rel=2e-8)
+
+
+def test_cli_lqr_warns_above_the_rating_and_saturates_on_request(capsys):
+    from acld.cli import main
+
+    args = ["lqr", "--paper", "structure1", "--json", "--duration", "0.2"]
+    assert main(args + ["--tip-load", "0.1"]) == 0
+    captured = capsys.readouterr()
+    linear = json.loads(captured.out)
+    # Q = I, R = 0.01 asks well over the 381 V rating of the 0.762 mm piezo.
+    assert linear["peak_voltage_v"] > 381.0
+    assert "warning: patch 0 peak voltage" in captured.err
+    # The loop is linear: twice the load, twice the voltage.
+    assert main(args + ["--tip-load", "0.2"]) == 0
+    double = json.loads(capsys.readouterr().out)
+    assert double["peak_voltage_v"] == pytest.approx(2 * linear["peak_voltage_v"], rel=1e-9)
+    assert main(args + ["--tip-load", "0.1", "--saturate"]) == 0
+    captured = capsys.readouterr()
+    clipped = json.loads(captured.out)
+    assert clipped["peak_voltage_v"] <= 381.0 * (1 + 1e-12)
+    assert clipped["saturation"]["saturated"] and clipped["saturation"]["first_s"][0] == 0.0
+    assert "warning" not in captured.err
