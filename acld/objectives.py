@@ -24,9 +24,10 @@ decorated function in this file; an unknown name raises.
 ``"closed_loop"`` (default)
     A closed-loop cost with evaluation weights that do not move with the design:
     ``J = int_0^inf ((y_tip / d_ref)^2 + w_u |V / V_ref|^2) dt`` for the release from
-    ``x0``, computed exactly from a Lyapunov equation, times ``1 + 100 sum_i e_i^2`` where
-    ``e_i = max(0, |V_i(0)| / V_max,i - 1)`` is the excess of patch ``i``'s voltage at
-    release over its rating.
+    ``x0``, computed exactly from a Lyapunov equation ``A_cl^T P + P A_cl + W = 0``
+    (``J = x0^T P x0``), times ``1 + 100 sum_i e_i^2`` where
+    ``e_i = max(0, Vbar_i / V_max,i - 1)`` is the excess over patch ``i``'s rating of
+    ``Vbar_i``, a bound on ``|V_i(t)|`` for every ``t >= 0`` (:func:`peak_voltage_bound`).
 ``"damping"``
     ``-min_k zeta_k``: the lowest closed-loop damping ratio of the retained modes,
     maximised, plus ``10 sum_i e_i^2`` for the same limits.
@@ -40,13 +41,16 @@ Voltage limits and the release deflection
     NOTES.md takes for the modal normalisation ("scale it by a reference of 1 mm", the
     normalisation that gives the paper's orders of magnitude), L/260 for the paper's
     0.2616 m beam, a free-vibration amplitude a lab rig reaches and a controller must
-    handle without exceeding its rating. (The previous default, 200 V per 0.1 mm, let the
-    tuned designs ask about 1800 V per mm of a 381 V actuator.)
+    handle without exceeding its rating. (The previous default, 200 V per 0.1 mm at
+    release, let the tuned designs ask about 1800 V per mm of a 381 V actuator.)
 
-    The limit applies to the voltage at release, ``V_i(0)``, not to its peak: the PSO
-    design for structure 1 asks 382 V at release and 652 V 12.6 ms later (velocity
-    feedback grows as the beam swings). ``acld lqr`` warns when a simulated peak exceeds a
-    rating and ``--saturate`` shows what clipping does.
+    The limit is on the whole response, not on ``V_i(0)`` alone: ``x^T P x`` never
+    increases along the closed loop, so ``|V_i(t)| <= V_ref sqrt(x0^T P x0 k_i P^-1
+    k_i^T)``. A limit on ``V_i(0)`` alone is not enough: the structure-1 design it gave
+    asked 382 V at release and 652 V 12.6 ms later (velocity feedback grows as the beam
+    swings); under the bound the tuned designs peak at 359 V (PSO) and 375 V (CasADi) in
+    simulation. ``acld lqr`` warns when a simulated peak exceeds a rating and
+    ``--saturate`` shows what clipping does.
 """
 
 from __future__ import annotations
@@ -194,6 +198,28 @@ class NumpyOps:
         """
         return float(np.sum(np.maximum(0.0, np.abs(voltage_v) / limit_v - 1.0) ** 2))
 
+    @staticmethod
+    def gain_norms(p, k):
+        """``diag(K P^-1 K^T)``, one entry per voltage.
+
+        Parameters
+        ----------
+        p, k
+            A positive definite ``P`` and the gain ``K`` (rows: voltages).
+        """
+        return np.einsum("ij,ji->i", k, np.linalg.solve(p, k.T))
+
+    @staticmethod
+    def sqrt(x):
+        """Square root (elementwise).
+
+        Parameters
+        ----------
+        x
+            Non-negative values.
+        """
+        return np.sqrt(x)
+
 
 class CasadiOps:
     """The same operations on CasADi expressions (vectors as columns)."""
@@ -257,24 +283,78 @@ class CasadiOps:
 
         return ca.sumsqr(ca.fmax(0, ca.fabs(voltage_v) / limit_v - 1))
 
+    @staticmethod
+    def gain_norms(p, k):
+        """``diag(K P^-1 K^T)``, one entry per voltage (a column).
+
+        Parameters
+        ----------
+        p, k
+            A positive definite ``P`` and the gain ``K`` (rows: voltages).
+        """
+        import casadi as ca
+
+        return ca.diag(k @ ca.solve(p, k.T))
+
+    @staticmethod
+    def sqrt(x):
+        """Square root (elementwise).
+
+        Parameters
+        ----------
+        x
+            Non-negative values.
+        """
+        import casadi as ca
+
+        return ca.sqrt(x)
+
 
 @objective("paper", gradient="reverse mode through the CARE adjoint (one Lyapunov solve)")
 def _paper(ops, problem, design):
     return 0.5 * ops.quad(design.s, problem.x0)
 
 
+def _cost_lyapunov(ops, problem, design):
+    """``P`` of the closed-loop cost: ``A_cl^T P + P A_cl + c c^T + w_u K^T K = 0``."""
+    weight = ops.outer(problem.output) + problem.voltage_weight * (design.k.T @ design.k)
+    return ops.lyapunov(design.a_cl, weight)
+
+
+def peak_voltage_bound(ops, problem, design, p):
+    """A bound on every ``|V_i(t)|``, ``t >= 0``, after the release from ``x0`` (V).
+
+    ``x^T P x`` never increases along the closed loop (``d/dt x^T P x = -x^T W x``), and
+    ``|k_i x| <= sqrt(k_i P^-1 k_i^T) sqrt(x^T P x)`` (Cauchy-Schwarz in the ``P`` inner
+    product), so ``|V_i(t)| <= V_ref sqrt(x0^T P x0 * k_i P^-1 k_i^T)``.
+
+    Parameters
+    ----------
+    ops : NumpyOps or CasadiOps
+    problem : TuningProblem
+    design : namespace
+        As for an objective formula.
+    p : array
+        The cost's Lyapunov solution, ``A_cl^T P + P A_cl + c c^T + w_u K^T K = 0``.
+    """
+    return problem.voltage_scale * ops.sqrt(ops.quad(p, problem.x0)
+                                            * ops.gain_norms(p, design.k))
+
+
 @objective("closed_loop", gradient="reverse mode through the Lyapunov and CARE adjoints")
 def _closed_loop(ops, problem, design):
-    weight = ops.outer(problem.output) + problem.voltage_weight * (design.k.T @ design.k)
-    p = ops.lyapunov(design.a_cl, weight)
-    excess = ops.excess_squared(design.release_voltage_v, problem.voltage_limits_v)
+    p = _cost_lyapunov(ops, problem, design)
+    bound = peak_voltage_bound(ops, problem, design, p)
+    excess = ops.excess_squared(bound, problem.voltage_limits_v)
     return ops.quad(p, problem.x0) * (1.0 + CLOSED_LOOP_PENALTY * excess)
 
 
 @objective("damping", gradient="eigenvalue perturbation of the lowest-damped mode, then "
-                               "the CARE adjoint")
+                               "the Lyapunov and CARE adjoints")
 def _damping(ops, problem, design):
-    excess = ops.excess_squared(design.release_voltage_v, problem.voltage_limits_v)
+    p = _cost_lyapunov(ops, problem, design)
+    bound = peak_voltage_bound(ops, problem, design, p)
+    excess = ops.excess_squared(bound, problem.voltage_limits_v)
     return -ops.min_damping(design.a_cl) + DAMPING_PENALTY * excess
 
 
@@ -299,7 +379,7 @@ class TuningProblem:
     voltage_weight : float
         ``w_u``.
     voltage_limits_v : numpy.ndarray, shape (m,)
-        ``V_max,i`` (V): the limit on each voltage at ``t = 0`` (release from ``x0``).
+        ``V_max,i`` (V): the limit on each voltage over the response to ``x0``.
     lower, upper : numpy.ndarray, shape (n + m,)
         Bounds on ``theta``.
     reference_displacement_m : float
@@ -403,8 +483,8 @@ def make_problem(model: ReducedModel, objective: str = "closed_loop",
     voltage_weight : float
         ``w_u`` of the closed-loop objective.
     voltage_limit_v : float or sequence of float, optional
-        ``V_max`` (V), one for all voltages or one per voltage; default each patch's
-        rating ``model.voltage_ratings_v``.
+        ``V_max`` (V) over the response, one for all voltages or one per voltage; default
+        each patch's rating ``model.voltage_ratings_v``.
     release_displacement : float
         Tip deflection (m) released at ``t = 0`` (default 1 mm, module docstring).
     initial : {"release", "impulse"}
@@ -488,19 +568,6 @@ class Evaluation:
         return float(np.max(np.abs(self.release_voltage_v)))
 
 
-def voltage_excess(release_voltage_v, limit_v) -> np.ndarray:
-    """``max(0, |V_i(0)| / V_max,i - 1)`` per voltage.
-
-    Parameters
-    ----------
-    release_voltage_v : array_like
-        ``V_i(0)`` (V).
-    limit_v : array_like
-        ``V_max,i`` (V).
-    """
-    return np.maximum(0.0, np.abs(np.asarray(release_voltage_v)) / np.asarray(limit_v) - 1.0)
-
-
 def _failed(problem: TuningProblem) -> Evaluation:
     n, m = problem.n_states, problem.n_voltages
     return Evaluation(np.inf, np.zeros((m, n)), np.full(m, np.nan), np.zeros(0), False)
@@ -543,7 +610,11 @@ def evaluate(problem: TuningProblem, theta, method: str | None = None) -> Evalua
         return Evaluation(np.inf, gain_v, v0, zeta, False)
     design = SimpleNamespace(s=0.5 * (s + s.T), k=k, a_cl=a_cl, release_voltage_v=v0)
     # (make_problem checked the name.)
-    value = float(OBJECTIVES[problem.objective].formula(NumpyOps, problem, design))
+    try:
+        with np.errstate(invalid="ignore"):
+            value = float(OBJECTIVES[problem.objective].formula(NumpyOps, problem, design))
+    except np.linalg.LinAlgError:  # e.g. a singular P in the voltage bound
+        value = np.inf
     return Evaluation(value if np.isfinite(value) else np.inf, gain_v, v0, zeta, stable)
 
 

@@ -72,13 +72,14 @@ def test_casadi_value_and_gradient_match_scipy_finite_differences(s1, objective,
 @pytest.mark.parametrize("objective", ["closed_loop", "paper"])
 def test_casadi_gradient_at_40_states_matches_finite_differences(objective):
     # Structure 1 on a 40-element mesh, 20 modes truncated from the full GHM model's own
-    # modes. Along random directions; measured within 2.2e-7 (h = 1e-5).
+    # modes. Values agree to 1.1e-11, gradients along random directions within 4.1e-7
+    # (h = 1e-5), measured.
     config = dataclasses.replace(acld.paper_config("structure1"), elements=40)
     model = acld.reduce_model(config, n_modes=20).reduced
     problem = make_problem(model, objective)
     z = np.log10(np.r_[np.linspace(0.5, 20.0, 40), 0.07])
     f, g = CasadiObjective(problem)(z)
-    assert f == pytest.approx(evaluate(problem, 10 ** z).value, rel=1e-12)
+    assert f == pytest.approx(evaluate(problem, 10 ** z).value, rel=5e-11)
     h = 1e-5
     for d in np.random.default_rng(1).normal(size=(2, problem.dimension)):
         fd = (evaluate(problem, 10 ** (z + h * d)).value
@@ -178,10 +179,8 @@ def test_pso_in_a_process_pool_gives_the_same_run(s1):
     assert d.r.shape == (2,)
 
 
-def test_casadi_beats_the_pso_with_under_a_quarter_of_its_evaluations(s1, pso_s1,
-                                                                     monkeypatch):
-    # With the actuator rating as the limit, 90 evaluations from Q = I, R = 1 end 0.16%
-    # above the 900-evaluation PSO (measured); 200 evaluations reach 1.2% below it.
+def test_casadi_beats_the_pso_with_a_tenth_of_the_evaluations(s1, pso_s1, monkeypatch):
+    # Measured: 0.11576 after 90 CasADi evaluations, 0.11950 after the 900 of the PSO.
     calls = []
     original = CasadiObjective.__call__
 
@@ -190,18 +189,37 @@ def test_casadi_beats_the_pso_with_under_a_quarter_of_its_evaluations(s1, pso_s1
         return original(self, z)
 
     monkeypatch.setattr(CasadiObjective, "__call__", counted)
-    result = tune_casadi(make_problem(s1), max_evaluations=200)
-    assert result.evaluations == len(calls) <= pso_s1.evaluations // 4
+    result = tune_casadi(make_problem(s1), max_evaluations=90)
+    assert result.evaluations == len(calls) <= pso_s1.evaluations // 10
     assert result.value < pso_s1.value
 
 
-def test_tuned_design_respects_the_voltage_rating_at_release(s1, pso_s1):
-    # Independent of the objective: simulate the 1 mm release with the tuned gain. The
-    # limit is on V(0) (1% penalty slack); later peaks are not limited (the report says so).
-    k, _, _ = design_lqr(s1, pso_s1.q, pso_s1.r)
+def test_tuned_designs_stay_within_the_rating_over_the_whole_release(s1, pso_s1):
+    # Independent of the objective's bound: simulate the 1 mm release with each tuned
+    # gain and take the peak voltage (measured 359 V PSO, 375 V CasADi, rating 381 V).
+    casadi = tune_casadi(make_problem(s1))
     load = tip_force_for_deflection(s1, 1e-3)
-    resp = free_vibration(s1, k, load, duration=0.01, dt=1e-4)
-    assert np.abs(resp.voltages_v[0]).max() <= s1.voltage_ratings_v[0] * 1.01
+    for result in (pso_s1, casadi):
+        k, _, _ = design_lqr(s1, result.q, result.r)
+        resp = free_vibration(s1, k, load, duration=1.0, dt=2e-5)
+        assert np.abs(resp.voltages_v).max() <= s1.voltage_ratings_v[0] * 1.01
+
+
+def test_the_peak_voltage_bound_holds_for_any_design(s1):
+    # The bound is a theorem, not a fit: check it on designs far from the optimum.
+    problem = make_problem(s1, voltage_limit_v=1e9)
+    load = tip_force_for_deflection(s1, 1e-3)
+    for theta in (np.r_[np.ones(8), 0.01], np.r_[np.full(8, 10.0), 0.01],
+                  np.r_[np.full(8, 0.1), 1.0]):
+        ev = evaluate(problem, theta)
+        k = ev.gain_v / s1.voltage_scale
+        design = obj.SimpleNamespace(k=k, a_cl=problem.a - problem.b @ k)
+        p = obj.NumpyOps.lyapunov(design.a_cl, obj.NumpyOps.outer(problem.output)
+                                  + problem.voltage_weight * k.T @ k)
+        bound = obj.peak_voltage_bound(obj.NumpyOps, problem, design, p)
+        resp = free_vibration(s1, ev.gain_v, load, duration=1.0, dt=2e-5)
+        peak = np.abs(resp.voltages_v).max(axis=0)
+        assert np.all(peak <= bound) and np.all(np.abs(ev.release_voltage_v) <= bound)
 
 
 def test_two_voltages_are_tuned_with_one_r_each():
@@ -211,8 +229,10 @@ def test_two_voltages_are_tuned_with_one_r_each():
     result = tune_casadi(problem, max_evaluations=40)
     assert result.q.shape == (8,) and result.r.shape == (2,)
     assert result.evaluation.gain_v.shape == (2, 8)
-    # Each patch's release voltage within its own rating (1% penalty slack).
-    assert np.all(np.abs(result.evaluation.release_voltage_v)
+    # Each patch's simulated peak within its own rating (1% penalty slack).
+    load = tip_force_for_deflection(model, 1e-3)
+    resp = free_vibration(model, result.evaluation.gain_v, load, duration=1.0, dt=2e-5)
+    assert np.all(np.abs(resp.voltages_v).max(axis=0)
                   <= 1.01 * np.array(model.voltage_ratings_v))
 
 
