@@ -507,9 +507,10 @@ def render_markdown(res: dict) -> str:
               f"States are modal tip displacements and velocities scaled by d_ref = "
               f"{1e3 * st['reference_displacement_m']:g} mm and |lambda| d_ref, the voltage by "
               f"V_ref = {st['reference_voltage_v']:g} V. The default objective is the "
-              f"closed-loop cost of releasing a {1e3 * st['reference_displacement_m']:g} mm tip "
+              f"closed-loop cost of releasing a {1e3 * st['release_displacement_m']:g} mm tip "
               f"deflection, int (y/d_ref)^2 + {st['voltage_weight']:g} (V/V_ref)^2 dt, with "
-              f"the voltage at release limited to {st['voltage_limit_v']:g} V. The paper's "
+              f"a bound on the voltage over the whole release limited to the rating, "
+              f"{st['voltage_limit_v']:g} V. The paper's "
               "literal fitness (the optimal LQR index) is also run: it drives the weights to "
               "their lower bound, because the optimal cost falls with the weights.", "",
               "| structure | objective | tuner | objective value | evaluations | seconds | "
