@@ -38,7 +38,8 @@ EXIT_TERMINATED = 128 + signal.SIGTERM
 
 #: What each command's ``--output`` names: a file with one of these endings, or a
 #: ``"folder"``; a command not listed writes a file of any name.
-OUTPUT_KINDS = {"reduce": MODEL_SUFFIXES, "reproduce": "folder", "lqg": (".npz",)}
+OUTPUT_KINDS = {"reduce": MODEL_SUFFIXES, "reproduce": "folder", "lqg": (".npz",),
+                "lqr": (".npz",), "tune": (".json",)}
 #: Simulated time of ``acld lqr`` (s). A settling time longer than this prints as ``inf``
 #: (JSON ``null``): the paper's open loops (damping about 0.5%) need about 5 s.
 LQR_DURATION_S = 2.0
@@ -315,6 +316,7 @@ def _bode_figure(red, path, name) -> None:
 
 def _lqr_arguments(p) -> None:
     from .control import METHODS, lqr
+    from .objectives import RELEASE_DISPLACEMENT_M
     from .truncate import REFERENCE_VOLTAGE_V
 
     _model_arguments(p)
@@ -322,11 +324,22 @@ def _lqr_arguments(p) -> None:
     p.add_argument("--q", default="1",
                    help="Q diagonal on the scaled modal states: one value or one per state "
                         "(-, >= 0)")
-    p.add_argument("--r", type=float, default=LQR_R,
-                   help=f"R: weight of the voltage in units of V_ref = "
-                        f"{REFERENCE_VOLTAGE_V:g} V (-, > 0)")
+    p.add_argument("--r", default=str(LQR_R),
+                   help=f"R diagonal: weight of each patch voltage in units of V_ref = "
+                        f"{REFERENCE_VOLTAGE_V:g} V, one value or one per patch (-, > 0)")
+    p.add_argument("--weights", help="read q and r from a weights file of `acld tune "
+                                     "--output` (.json; instead of --q, --r)")
     p.add_argument("--method", choices=METHODS, default=_default(lqr, "method"),
-                   help="Riccati solver")
+                   help="Riccati solver (default: slycot where installed, else scipy)")
+    p.add_argument("--tip-load", type=float, default=None, metavar="N",
+                   help=f"static tip load released at t = 0 (N), default: the load that "
+                        f"deflects the tip by the objectives' release deflection, "
+                        f"{1e3 * RELEASE_DISPLACEMENT_M:g} mm")
+    p.add_argument("--saturate", action="store_true",
+                   help="clip each voltage at its patch's rating in the simulation")
+    p.add_argument("--output", "--out", dest="output",
+                   help="write the gain K (V per state unit), its weights and state "
+                        "normalisation to this file (.npz)")
     p.add_argument("--duration", type=float, default=LQR_DURATION_S,
                    help="simulated time of the free vibration (s)")
     _json_argument(p)
@@ -337,9 +350,10 @@ def _lqr(args) -> int:
     import numpy as np
 
     from . import reduce_model
-    from .control import closed_loop_modes, design_lqr
+    from .control import closed_loop_modes, default_method, design_lqr, save_gain
     from .controllability import require_controllable
-    from .simulate import free_vibration, settling_time
+    from .objectives import RELEASE_DISPLACEMENT_M
+    from .simulate import free_vibration, settling_time, tip_force_for_deflection
 
     name, config = _load(args)
     red = reduce_model(config, n_modes=args.modes, method=args.reduction, tol=args.tol,
@@ -347,67 +361,103 @@ def _lqr(args) -> int:
                        keep_internal=args.keep_internal_modes, backend=args.backend)
     model = red.reduced
     require_controllable(model)
-    n = model.a.shape[0]
-    q = _weights(args.q, n)
-    k, _, e = design_lqr(model, q, args.r, method=args.method)
+    n, m = model.n_states, model.n_voltages
+    if args.weights:
+        from .tune import load_weights
+
+        q, r, _ = load_weights(args.weights, n, m)
+    else:
+        q, r = _weights(args.q, n, "--q"), _weights(args.r, m, "--r", positive=True)
+    method = args.method or default_method()
+    k, _, e = design_lqr(model, q, r, method=method)
     freq, zeta = closed_loop_modes(e)
-    open_resp = free_vibration(model, None, duration=args.duration)
-    closed = free_vibration(model, k, duration=args.duration)
+    tip_load = (tip_force_for_deflection(model, RELEASE_DISPLACEMENT_M)
+                if args.tip_load is None else args.tip_load)
+    open_resp = free_vibration(model, None, tip_load, duration=args.duration)
+    closed = free_vibration(model, k, tip_load, duration=args.duration, saturate=args.saturate)
+    if args.output:
+        save_gain(args.output, model, k, q, r, method)
     dt = closed.dt
+    volts = closed.voltages_v
+    peak = np.abs(volts).max(axis=0)
+    ratings = np.asarray(model.voltage_ratings_v, dtype=float)
     result = {
-        "config": name, "method": args.method, "q": q, "r": args.r,
-        "gain_v_per_state": k.ravel(),
+        "config": name, "method": method, "q": q, "r": r,
+        "gain_v_per_state": k, "state_names": list(model.state_names),
         "closed_loop_frequencies_hz": freq, "closed_loop_damping_ratios": zeta,
         "open_loop_damping_ratios": model.damping_ratios,
         "settling_time_s": {"open": settling_time(open_resp.time_s, open_resp.tip_displacement_m),
                             "closed": settling_time(closed.time_s, closed.tip_displacement_m)},
-        "peak_voltage_v": float(np.abs(closed.voltage_v).max()),
-        "rms_voltage_v": float(np.sqrt(np.mean(closed.voltage_v ** 2))),
-        "control_energy_v2s": float(np.sum(closed.voltage_v ** 2) * dt),
-        "tip_load_n": _default(free_vibration, "tip_force_n"), "duration_s": args.duration,
+        "peak_voltage_v": float(peak.max()),
+        "peak_voltages_v": peak,
+        "rms_voltages_v": np.sqrt(np.mean(volts ** 2, axis=0)),
+        "control_energies_v2s": np.sum(volts ** 2, axis=0) * dt,
+        "voltage_ratings_v": ratings,
+        "saturation": closed.saturation_summary() if args.saturate else None,
+        "tip_load_n": tip_load, "duration_s": args.duration,
+        "output": str(args.output) if args.output else None,
         **_full_loop_entries(red, k),
     }
+    for i in np.flatnonzero(peak > ratings):
+        print(f"acld: warning: patch {i} peak voltage {peak[i]:.0f} V exceeds its rating "
+              f"{ratings[i]:g} V" + ("" if args.saturate else " (see --saturate)"),
+              file=sys.stderr)
     if args.json:
         _print_json(result)
         return 0
-    print(f"{name}: LQR ({args.method}) on the {model.n_modes}-mode model, "
-          f"Q = diag({', '.join(f'{v:g}' for v in q)}), R = {args.r:g}")
+    print(f"{name}: LQR ({method}) on the {model.n_modes}-mode model, "
+          f"Q = diag({', '.join(f'{v:g}' for v in q)}), "
+          f"R = diag({', '.join(f'{v:g}' for v in r)})")
     for i, (f, z, z0) in enumerate(zip(freq, zeta, model.damping_ratios), 1):
         print(f"  mode {i}: {f:10.3f} Hz  damping {100 * z0:7.4f}% -> {100 * z:7.4f}%")
     st = result["settling_time_s"]
-    print(f"free vibration after a {result['tip_load_n']:g} N tip load is released: "
+    print(f"free vibration after a {tip_load:.4g} N tip load is released: "
           f"settling (2%) {st['open']:.3f} s open loop, {st['closed']:.3f} s closed loop")
-    print(f"voltage: peak {result['peak_voltage_v']:.1f} V, RMS {result['rms_voltage_v']:.1f} V,"
-          f" energy {result['control_energy_v2s']:.3g} V^2 s")
+    for i in range(m):
+        print(f"voltage patch {i}: peak {peak[i]:.1f} V (rating {ratings[i]:g} V), "
+              f"RMS {result['rms_voltages_v'][i]:.1f} V, "
+              f"energy {result['control_energies_v2s'][i]:.3g} V^2 s")
+    if args.saturate:
+        sat = result["saturation"]
+        for i in range(m):
+            if sat["first_s"][i] is not None:
+                print(f"  patch {i} saturated from {sat['first_s'][i]:.4f} s to "
+                      f"{sat['last_s'][i]:.4f} s, {sat['duration_s'][i]:.4f} s in all")
+    if args.output:
+        print(f"wrote {args.output}")
     return 0
 
 
-def _weight_values(text: str) -> list[float]:
-    """The numbers of ``--q`` (each finite and >= 0), before their count is known."""
+def _weight_values(text: str, option: str = "--q", positive: bool = False) -> list[float]:
+    """The numbers of ``--q`` (each finite and >= 0) or ``--r`` (``positive``: > 0),
+    before their count is known."""
     from .checks import number
 
     try:
         values = [float(v) for v in text.split(",")]
     except ValueError:
-        raise ModelError(f"--q: must be a number or comma-separated numbers, "
+        raise ModelError(f"{option}: must be a number or comma-separated numbers, "
                          f"got {text!r}") from None
-    return [number("--q", v, minimum=0.0) for v in values]
+    if positive:
+        return [number(option, v, positive=True) for v in values]
+    return [number(option, v, minimum=0.0) for v in values]
 
 
-def _weights(text: str, n: int):
+def _weights(text: str, n: int, option: str = "--q", positive: bool = False):
     import numpy as np
 
-    values = _weight_values(text)
+    values = _weight_values(text, option, positive)
     if len(values) == 1:
         values = values * n
     if len(values) != n:
-        raise ModelError(f"--q: needs 1 or {n} values, got {len(values)}")
+        raise ModelError(f"{option}: needs {'1 value' if n == 1 else f'1 or {n} values'}, "
+                         f"got {len(values)}")
     return np.array(values)
 
 
 def _lqg_arguments(p) -> None:
-    from .control import METHODS, design_lqr
-    from .lqg import DEFAULT_PROCESS_NOISE, DEFAULT_SENSOR_NOISE, SENSORS
+    from .control import METHODS
+    from .lqg import DEFAULT_PROCESS_NOISE, DEFAULT_SENSOR_NOISE, SENSORS, design_lqg
 
     _model_arguments(p)
     _modes_argument(p, "retained modes")
@@ -422,7 +472,7 @@ def _lqg_arguments(p) -> None:
     p.add_argument("--q", default="1", help="Q diagonal: one value or one per state (-)")
     p.add_argument("--r", type=float, default=LQR_R,
                    help="R (-): the voltage in units of V_ref = 100 V")
-    p.add_argument("--method", choices=METHODS, default=_default(design_lqr, "method"),
+    p.add_argument("--method", choices=METHODS, default=_default(design_lqg, "method"),
                    help="Riccati solver")
     p.add_argument("--output", "--out", dest="output", required=True,
                    help="write the controller to this file (.npz)")
@@ -584,7 +634,7 @@ def _tune_arguments(p) -> None:
                    help="reference initial condition of the objective")
     p.add_argument("--bounds", type=float, nargs=2,
                    default=list(_default(make_problem, "bounds")), metavar=("LOWER", "UPPER"),
-                   help="bounds of every weight Q1..Qn, R (-, > 0)")
+                   help="bounds of every weight Q1..Qn, R1..Rm (-, > 0)")
     p.add_argument("--seed", type=int, default=_default(pso, "seed"),
                    help="seed of the random numbers (-, integer >= 0)")
     settings = PSOSettings()
@@ -596,6 +646,9 @@ def _tune_arguments(p) -> None:
                    help="CasADi evaluation budget, all starts together (-)")
     p.add_argument("--workers", type=int, default=None,
                    help="processes for the PSO (-; default: the cores, at most 2)")
+    p.add_argument("--output", "--out", dest="output",
+                   help="write the tuned weights (the better run's), the objective and the "
+                        "model summary to this file (.json), for `acld lqr --weights`")
     _json_argument(p)
     _reduction_arguments(p)
 
@@ -603,7 +656,8 @@ def _tune_arguments(p) -> None:
 def _tune(args) -> int:
     from . import reduce_model
     from .objectives import make_problem
-    from .tune import PSOSettings, default_workers, pso, tune_casadi
+    from .tune import (PSOSettings, default_workers, pso, save_weights, tune_casadi,
+                       weights_document)
 
     name, config = _load(args)
     model = reduce_model(config, n_modes=args.modes, method=args.reduction, tol=args.tol,
@@ -620,20 +674,28 @@ def _tune(args) -> int:
                           progress=progress)
     if args.method in ("casadi", "both"):
         runs["casadi"] = tune_casadi(problem, max_evaluations=args.evaluations, seed=args.seed)
+    if args.output:
+        best = min(runs.values(), key=lambda r: r.value)
+        save_weights(args.output, weights_document(best, problem, model))
     if args.json:
         out = {k: {key: v for key, v in r.as_dict().items() if key != "history"}
                for k, r in runs.items()}
         _print_json(out[args.method] if args.method != "both" else out)
         return 0
-    print(f"{name}: tuning Q1..Q{model.a.shape[0]} and R, objective {args.objective} "
-          f"({args.initial}), bounds {args.bounds[0]:g}..{args.bounds[1]:g}")
+    print(f"{name}: tuning Q1..Q{problem.n_states} and R1..R{problem.n_voltages}, objective "
+          f"{args.objective} ({args.initial}), bounds {args.bounds[0]:g}..{args.bounds[1]:g}")
     for label, r in runs.items():
         print(f"{label:>7}: objective {r.value:.6g} after {r.evaluations} evaluations "
               f"in {r.seconds:.2f} s")
-        print(f"         q = [{', '.join(f'{v:.4g}' for v in r.q)}], r = {r.r:.4g}")
+        print(f"         q = [{', '.join(f'{v:.4g}' for v in r.q)}], "
+              f"r = [{', '.join(f'{v:.4g}' for v in r.r)}]")
         zeta = ", ".join(f"{100 * z:.2f}%" for z in r.evaluation.damping_ratios)
-        print(f"         closed-loop damping {zeta}; voltage at 1 mm release "
-              f"{abs(r.evaluation.release_voltage_v):.0f} V")
+        volts = ", ".join(f"{abs(v):.0f}" for v in r.evaluation.release_voltage_v)
+        print(f"         closed-loop damping {zeta}; voltage at a "
+              f"{1e3 * problem.release_displacement_m:g} mm release {volts} V "
+              f"(ratings {', '.join(f'{v:g}' for v in problem.voltage_limits_v)} V)")
+    if args.output:
+        print(f"wrote {args.output}")
     return 0
 
 
@@ -784,9 +846,14 @@ def check_arguments(args: argparse.Namespace) -> None:
         if upper <= lower:
             raise ModelError(f"--bounds: empty range, lower {lower:g} >= upper {upper:g}")
     if has("r"):
-        checks.number("--r", args.r, positive=True)
+        if isinstance(args.r, str):  # lqr: one R per voltage
+            _weight_values(args.r, "--r", positive=True)
+        else:
+            checks.number("--r", args.r, positive=True)
     if has("q"):
         _weight_values(args.q)
+    if has("tip_load"):
+        checks.number("--tip-load", args.tip_load)
     if has("dt"):
         checks.number("--dt", args.dt, positive=True)
     if has("duration"):
