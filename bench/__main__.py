@@ -13,7 +13,7 @@ import platform
 import tempfile
 from pathlib import Path
 
-from . import core, fitting, large, lqg, reduction, sweep, tuning
+from . import control, core, fitting, large, lqg, reduction, sweep, tuning
 
 TARGETS = {
     "numpy_over_lambdify_loop_at_1e5": (">=", 10.0),
@@ -35,6 +35,13 @@ TARGETS = {
     "fit_4_terms_max_loss_factor_error": ("<=", 0.20),
     "lqg_design_and_full_check_s": ("<", 0.5),
     "sweep_2_over_1_workers": (">=", 1.7),
+    "acld_lqr_over_fastest_care_8": ("<=", 1.2),
+    "acld_lqr_over_fastest_care_40": ("<=", 1.2),
+    "acld_lqr_over_fastest_care_80": ("<=", 1.2),
+    "casadi_value_and_gradient_over_fastest_care_40": ("<=", 3.0),
+    "tune_casadi_20_modes_s": ("<", 10.0),
+    "cli_tune_casadi_20_modes_s": ("<", 10.0),
+    "mimo_objective_eval_over_fastest_care": ("<=", 2.0),
 }
 
 
@@ -49,8 +56,10 @@ def main(argv=None) -> int:
                 ("reduction", reduction.reduction_times), ("lqr", reduction.lqr_times),
                 ("large_mesh", large.large_mesh_modes), ("large_reduce", large.cli_reduce_4000),
                 ("lqg", lqg.lqg_times),
-                ("tuning", tuning.tuning_times), ("reproduce", tuning.reproduce_time),
-                ("ghm_fit", fitting.ghm_fit_times), ("sweep", sweep.sweep_throughput)]
+                ("tuning", tuning.tuning_times), ("riccati", control.care_side_by_side),
+                ("mimo", control.mimo_objective), ("cli_tune", control.cli_tune_20_modes),
+                ("reproduce", tuning.reproduce_time), ("ghm_fit", fitting.ghm_fit_times),
+                ("sweep", sweep.sweep_throughput)]
     for name, fn in sections:
         print(f"== {name}", flush=True)
         figures = fn()

@@ -24,30 +24,12 @@ PARAMETER_SECTIONS = ("Parameters", "Other Parameters")
 CLASS_SECTIONS = PARAMETER_SECTIONS + ("Attributes",)
 NO_DOCSTRING = "(no docstring)"
 
-# Current violations in files owned by other engineers, who are editing them in parallel
-# (issue 11): the lead empties this list when merging their branches. Each entry is
+# Known violations, to be fixed by their owners (empty: every public parameter is
+# documented). Each entry is
 # (module, function or Class.method, parameter); NO_DOCSTRING marks a missing docstring
 # and "(documents absent NAME)" a stale entry. The list is exact: an entry that no longer
 # fails makes the test fail, so it cannot outlive its fix.
-ALLOWED: set[tuple[str, str, str]] = {
-    # control.py
-    ('acld.control', 'kleinman_start', '(not an entry: The open-loop Lyapunov)'),
-    ('acld.control', 'kleinman_start', '(not an entry: first step of)'),
-    # objectives.py
-    ('acld.objectives', 'Evaluation', 'damping_ratios'),
-    ('acld.objectives', 'Evaluation', 'gain_v'),
-    ('acld.objectives', 'Evaluation', 'release_voltage_v'),
-    ('acld.objectives', 'Evaluation', 'stable'),
-    ('acld.objectives', 'Evaluation', 'value'),
-    # tune.py
-    ('acld.tune', 'CasadiObjective', 'problem'),
-    ('acld.tune', 'PSOSettings', 'c1'),
-    ('acld.tune', 'PSOSettings', 'c2'),
-    ('acld.tune', 'PSOSettings', 'inertia'),
-    ('acld.tune', 'PSOSettings', 'iterations'),
-    ('acld.tune', 'PSOSettings', 'particles'),
-    ('acld.tune', 'PSOSettings.validate', '(no docstring)'),
-}
+ALLOWED: set[tuple[str, str, str]] = set()
 
 
 def sections(doc: str) -> dict[str, list[str]]:

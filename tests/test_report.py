@@ -97,7 +97,7 @@ def test_prose_numbers_come_from_the_results(small_report):
     assert f"Table 2 matches to {100 * worst:.3f}% (full model)" in text
     assert "a few hundredths" not in text and "about 30%" not in text
     weights = [w for runs in results["tuning"].values() if "paper" in runs
-               for w in runs["paper"]["pso"]["q"] + [runs["paper"]["pso"]["r"]]]
+               for w in runs["paper"]["pso"]["q"] + runs["paper"]["pso"]["r"]]
     assert f"weights from {min(weights):.3g} to {max(weights):.3g}" in text
 
 

@@ -21,8 +21,7 @@ from ..control import closed_loop_modes, design_lqr
 from ..excitations import excite
 from ..modal import real_indices
 from ..models import TIP_DISPLACEMENT, TIP_VELOCITY, ReducedModel, StateSpaceModel
-from ..objectives import (RELEASE_DISPLACEMENT_M, VOLTAGE_LIMIT_V, VOLTAGE_WEIGHT, evaluate,
-                          make_problem)
+from ..objectives import RELEASE_DISPLACEMENT_M, VOLTAGE_WEIGHT, evaluate, make_problem
 from ..pipeline import CORRECTIONS, Reduction, reduce_model
 from ..simulate import SETTLING_BAND, free_vibration, settling_time, voltage_spectrum
 from ..statespace import frequency_response, full_state_space
@@ -135,8 +134,11 @@ def prepare_structure(name: str, config: BeamConfig | None = None) -> Structure:
     return Structure(name, reduction, full, corrected)
 
 
-def _rel(ours: float, theirs: float) -> float:
-    return float(ours / theirs - 1.0)
+def _rel(ours: float, theirs: float) -> float | None:
+    """``ours / theirs - 1``; ``None`` where ours is not finite (e.g. never settled), as
+    results.json stores it."""
+    value = float(ours / theirs - 1.0)
+    return value if np.isfinite(value) else None
 
 
 def _finite(x: float) -> float | None:
@@ -158,7 +160,9 @@ def settings_record(seed: int, pso_settings, casadi_evaluations: int) -> dict:
     return {"seed": seed, "pso": dataclasses.asdict(pso_settings),
             "casadi_evaluations": casadi_evaluations,
             "reference_displacement_m": REFERENCE_DISPLACEMENT_M,
-            "reference_voltage_v": REFERENCE_VOLTAGE_V, "voltage_limit_v": VOLTAGE_LIMIT_V,
+            "reference_voltage_v": REFERENCE_VOLTAGE_V,
+            # The paper's beams share one piezo: its rating is the tuning's voltage limit.
+            "voltage_limit_v": paper_config("structure1").patches[0].piezo.voltage_rating_v,
             "release_displacement_m": RELEASE_DISPLACEMENT_M,
             "voltage_weight": VOLTAGE_WEIGHT, "tip_load_n": TIP_LOAD_N, "dt_s": DT_S,
             "free_duration_s": FREE_DURATION_S, "excitation_duration_s": EXCITATION_DURATION_S,
@@ -316,7 +320,8 @@ def tuned_weights(run: dict) -> tuple[np.ndarray, float]:
     ----------
     run : dict
     """
-    return np.array(run["q"]), float(run["r"])
+    (r,) = run["r"]  # one R per voltage: the paper's structures have one patch
+    return np.array(run["q"]), float(r)
 
 
 def paper_objective(structures: dict, tuning: dict) -> dict:
@@ -337,9 +342,9 @@ def paper_objective(structures: dict, tuning: dict) -> dict:
             continue
         problem = make_problem(structures[s].model, "paper")
         best = runs["paper"]["pso"]
-        weights = best["q"] + [best["r"]]
+        weights = best["q"] + best["r"]
         out[s] = {"weight_min": min(weights), "weight_max": max(weights),
-                  "q_min": min(best["q"]), "q_max": max(best["q"]), "r": best["r"],
+                  "q_min": min(best["q"]), "q_max": max(best["q"]), "r": best["r"][0],
                   "lower_bound": float(problem.lower[0]), "upper_bound": float(problem.upper[0]),
                   "value": best["value"],
                   "value_at_lower_bound": evaluate(problem, problem.lower).value}
@@ -363,7 +368,7 @@ def voltage_weight_sensitivity(structures: dict, casadi_evaluations: int, seed: 
                             max_evaluations=casadi_evaluations, seed=seed)
             out[s].append({"voltage_weight": w_u, "value": c.value,
                            "first_mode_damping": float(c.evaluation.damping_ratios[0]),
-                           "release_voltage_per_mm_v": abs(c.evaluation.release_voltage_v)})
+                           "release_voltage_per_mm_v": c.evaluation.peak_release_voltage_v})
     return out
 
 
@@ -380,10 +385,9 @@ def table3(tuning: dict) -> dict:
         ours = tuning[s]["closed_loop"]["pso"]
         literal = tuning[s]["paper"]["pso"]
         theirs = paper.TABLE3[s]
-        out[s] = {"paper": theirs, "closed_loop": ours["q"] + [ours["r"]],
-                  "paper_objective": literal["q"] + [literal["r"]],
-                  "closed_loop_rel": [_rel(o, p) for o, p in zip(ours["q"] + [ours["r"]],
-                                                                 theirs)]}
+        out[s] = {"paper": theirs, "closed_loop": ours["q"] + ours["r"],
+                  "paper_objective": literal["q"] + literal["r"],
+                  "closed_loop_rel": [_rel(o, p) for o, p in zip(ours["q"] + ours["r"], theirs)]}
     return out
 
 

@@ -135,10 +135,12 @@ def _tuning(res: dict) -> list[str]:
     lines = ["## Weight tuning (sections 4.2-4.3) and Table 3", "",
              f"States are modal tip displacements and velocities scaled by d_ref = {d_mm:g} mm "
              f"and |lambda| d_ref, the voltage by V_ref = {st['reference_voltage_v']:g} V. The "
-             f"default objective is the closed-loop cost of releasing a {d_mm:g} mm tip "
-             f"deflection, int (y/d_ref)^2 + {st['voltage_weight']:g} (V/V_ref)^2 dt, with the "
-             f"voltage at the release of a {1e3 * st['release_displacement_m']:g} mm deflection "
-             f"limited to {st['voltage_limit_v']:g} V. " + _paper_objective_sentence(res), "",
+             f"default objective is the closed-loop cost of releasing a "
+             f"{1e3 * st['release_displacement_m']:g} mm tip deflection, int (y/d_ref)^2 + {st['voltage_weight']:g} (V/V_ref)^2 dt, with a "
+             f"bound on the voltage over the whole release of a "
+             f"{1e3 * st['release_displacement_m']:g} mm deflection limited to the piezo's "
+             f"rating, {st['voltage_limit_v']:g} V (0.5 kV/mm across its thickness, our "
+             f"assumption). " + _paper_objective_sentence(res), "",
              "| structure | objective | tuner | objective value | evaluations | seconds | "
              "release voltage |", "|---|---|---|---|---|---|---|"]
     for s, objectives in res["tuning"].items():
@@ -147,7 +149,7 @@ def _tuning(res: dict) -> list[str]:
                 r = runs[tuner]
                 lines.append(f"| {s} | {objective} | {tuner} | {r['value']:.6g} | "
                              f"{r['evaluations']} | {r['seconds']:.2f} | "
-                             f"{r['release_voltage_v']:.1f} V |")
+                             f"{max(abs(v) for v in r['release_voltage_v']):.1f} V |")
     lines += ["", "How the tuned design (CasADi) depends on the voltage weight w_u of the "
               "default objective, chosen by us (the paper gives none):", "",
               "| structure | w_u | first-mode damping | voltage per mm of release |",
