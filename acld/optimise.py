@@ -229,7 +229,7 @@ def tuned_cost(doc: dict, settings: OptimiseSettings) -> DesignEvaluation:
     if not math.isfinite(result.value):
         return DesignEvaluation(math.inf, "no stabilising tuned weights found")
     return DesignEvaluation(float(result.value), "ok",
-                            {"q": result.q.tolist(), "r": float(result.r),
+                            {"q": result.q.tolist(), "r": np.atleast_1d(result.r).tolist(),
                              "frequencies_hz": model.frequencies_hz.tolist()})
 
 

@@ -401,7 +401,7 @@ class SweepSettings:
 
     n_modes: int = 4
     q: tuple | None = None
-    r: float | None = None
+    r: float | tuple | None = None
     release_deflection_m: float = RELEASE_DEFLECTION_M
     backend: str | None = None
 
@@ -427,8 +427,8 @@ def make_settings(n_modes: int = 4, q=None, r=None,
     q : float or sequence of float, optional
         ``Q`` diagonal: one value or ``2 n_modes`` values, each >= 0. Give ``q`` and ``r``
         together, or neither (no control).
-    r : float, optional
-        ``R`` (> 0).
+    r : float or sequence of float, optional
+        ``R``: one value (every voltage) or one per voltage, each > 0.
     release_deflection_m : float
         See :data:`RELEASE_DEFLECTION_M`.
     backend : str, optional
@@ -449,12 +449,16 @@ def make_settings(n_modes: int = 4, q=None, r=None,
                              f"got {len(values)}")
         # One spelling per weight, so that equal weights give equal point keys.
         q = tuple(values * (2 * n_modes) if len(values) == 1 else values)
-        r = number("r", r, positive=True)
+        r_values = [number("r", v, positive=True)
+                    for v in ([r] if np.isscalar(r) else list(r))]
+        r = r_values[0] if len(r_values) == 1 else tuple(r_values)
     return SweepSettings(n_modes, q, r, float(release_deflection_m), backend)
 
 
 def load_weights(path: str | Path) -> tuple:
-    """Read ``{"q": number or list, "r": number}`` from a JSON file.
+    """Read the weights of a JSON file: ``{"q": number or list, "r": number or list}``, or
+    a file written by ``acld tune --output`` (:func:`acld.tune.save_weights`, whose ``q``
+    and ``r`` it takes).
 
     Parameters
     ----------
@@ -471,14 +475,17 @@ def load_weights(path: str | Path) -> tuple:
         raise ModelError(f"--weights: {path}: file not found") from None
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise ModelError(f"--weights: {path}: not a readable JSON file ({exc})") from None
-    if not isinstance(data, dict) or set(data) != {"q", "r"}:
+    from .tune import WEIGHTS_FORMAT
+
+    tuned = isinstance(data, dict) and data.get("format") == WEIGHTS_FORMAT
+    if not isinstance(data, dict) or not ({"q", "r"} <= set(data)) \
+            or (not tuned and set(data) != {"q", "r"}):
         raise ModelError(f"--weights: {path}: must be an object with exactly the keys q "
-                         f"(a number or a list) and r (a number)")
-    q = data["q"]
-    if not isinstance(q, list):
-        q = [q]
-    return tuple(number("--weights q", v, minimum=0.0) for v in q), \
-        number("--weights r", data["r"], positive=True)
+                         f"(a number or a list) and r (a number or a list), or a file of "
+                         f"acld tune --output")
+    q, r = ([v] if not isinstance(v, list) else v for v in (data["q"], data["r"]))
+    return (tuple(number("--weights q", v, minimum=0.0) for v in q),
+            tuple(number("--weights r", v, positive=True) for v in r))
 
 
 # --------------------------------------------------------------------------- one point

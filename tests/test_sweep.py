@@ -485,3 +485,23 @@ def test_progress_bar_only_on_a_terminal(tmp_path):
     piped = subprocess.run(args + ["--output", str(tmp_path / "b.csv")],
                            capture_output=True, timeout=120)
     assert piped.returncode == 0 and piped.stderr == b""
+
+
+def test_weights_written_by_acld_tune_drive_the_sweep(tmp_path, capsys):
+    # The chain tune -> sweep: the point's closed loop equals `acld lqr --weights` on the
+    # same file (a second route through the CLI).
+    weights = tmp_path / "w.json"
+    code, _, err = _cli(["tune", "--paper", "structure1", "--method", "casadi",
+                         "--evaluations", "5", "--output", weights, "--json"], capsys)
+    assert code == 0, err
+    out = tmp_path / "s.csv"
+    code, _, err = _cli(["sweep", "--paper", "structure1", "--vary",
+                         "patches.0.start=0.0654", "--weights", weights, "--output", out],
+                        capsys)
+    assert code == 0, err
+    (row,) = _rows(out)
+    _, text, _ = _cli(["lqr", "--paper", "structure1", "--weights", weights, "--json"],
+                      capsys)
+    ref = json.loads(text)["closed_loop_damping_ratios"]
+    got = [float(row[f"zeta_cl{i}"]) for i in (1, 2, 3, 4)]
+    np.testing.assert_allclose(got, ref, rtol=1e-9)
