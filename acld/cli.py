@@ -655,6 +655,7 @@ def _tune_arguments(p) -> None:
 
 def _tune(args) -> int:
     from . import reduce_model
+    from .controllability import require_controllable
     from .objectives import make_problem
     from .tune import (PSOSettings, default_workers, pso, save_weights, tune_casadi,
                        weights_document)
@@ -663,6 +664,7 @@ def _tune(args) -> int:
     model = reduce_model(config, n_modes=args.modes, method=args.reduction, tol=args.tol,
                          max_iterations=args.max_iterations,
                          keep_internal=args.keep_internal_modes, backend=args.backend).reduced
+    require_controllable(model)  # tuning weights on a mode the piezo cannot reach is moot
     problem = make_problem(model, args.objective, bounds=tuple(args.bounds),
                            initial=args.initial)
     settings = PSOSettings(particles=args.particles, iterations=args.iterations)

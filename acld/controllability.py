@@ -31,7 +31,8 @@ class ModalControllability:
     input_norms, output_norms : numpy.ndarray
         Norm of each mode's rows of ``B`` (voltages) and columns of ``C``.
     gramian : numpy.ndarray
-        Sum of each mode's two diagonal entries of the controllability Gramian.
+        Sum of each mode's two diagonal entries of the controllability Gramian (NaN
+        where the open loop is not asymptotically stable, e.g. a beam without VEM).
     uncontrollable, unobservable : tuple of int
         Mode numbers (1-based).
     """
@@ -70,9 +71,11 @@ def check_controllability(model: ReducedModel) -> ModalControllability:
         inputs <= LOSS_TOLERANCE * max(inputs.max(), 1e-300)))
     unobservable = tuple(int(j + 1) for j in np.flatnonzero(
         outputs <= LOSS_TOLERANCE * max(outputs.max(), 1e-300)))
-    gram = sla.solve_continuous_lyapunov(model.a, -b @ b.T)
-    diag = np.diag(gram)
-    per_mode = np.array([diag[2 * j] + diag[2 * j + 1] for j in range(k)])
+    if np.linalg.eigvals(model.a).real.max() < 0:
+        diag = np.diag(sla.solve_continuous_lyapunov(model.a, -b @ b.T))
+        per_mode = np.array([diag[2 * j] + diag[2 * j + 1] for j in range(k)])
+    else:  # undamped (no VEM): the infinite-horizon Gramian does not exist
+        per_mode = np.full(k, np.nan)
     return ModalControllability(distinct, inputs, outputs, per_mode, uncontrollable,
                                 unobservable)
 

@@ -220,3 +220,17 @@ def test_out_and_output_name_the_same_option():
     for command in ("reduce", "reproduce"):
         parsed = subs[command].parse_args(["--out", "x"])
         assert parsed.output == "x"
+
+
+def test_tune_refuses_a_model_with_an_uncontrollable_mode(tmp_path, capsys):
+    # The bare beam has no piezo: no voltage reaches any mode (the issue: tune accepted an
+    # uncontrollable model and "tuned" it).
+    from importlib import resources
+
+    text = resources.files("acld.data").joinpath("structure1.toml").read_text()
+    text = text[:text.index("[[patches]]")]  # no patch: no voltage input
+    path = tmp_path / "bare.toml"
+    path.write_text(text)
+    assert main(["tune", str(path), "--method", "casadi"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "mode 1 (27.67 Hz) is uncontrollable" in err
