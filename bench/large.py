@@ -1,7 +1,6 @@
 """Benchmarks of issue 7: any beam, large meshes, the sparse path.
 
-Each mesh size runs in a fresh process, so that its peak memory (``ru_maxrss``) is its
-own. The beam is the issue's: fully treated, two GHM terms, Table 1 materials.
+Each mesh size runs in a fresh process, so that its peak memory (``VmHWM``) is its own. The beam is the issue's: fully treated, two GHM terms, Table 1 materials.
 """
 
 from __future__ import annotations
@@ -19,7 +18,7 @@ SIZES = (250, 500, 1000, 2000, 4000)
 TERMS = "[ { alpha = 6.0, zeta = 4.0, omega = 1.0e4 }, { alpha = 2.0, zeta = 1.5, omega = 2.0e3 } ]"
 
 _CHILD = r"""
-import json, resource, sys, time
+import json, sys, time
 import acld
 from acld.pipeline import model_modes
 cfg = acld.load_config(sys.argv[1])
@@ -27,7 +26,10 @@ start = time.perf_counter()
 model = acld.build_model(cfg)
 modes = model_modes(model, 4).first(4).as_result()
 seconds = time.perf_counter() - start
-print(json.dumps({"seconds": seconds, "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+# VmHWM: this image's peak resident memory (ru_maxrss survives exec from the parent).
+peak_kb = next(int(line.split()[1]) for line in open("/proc/self/status")
+               if line.startswith("VmHWM:"))
+print(json.dumps({"seconds": seconds, "peak_mb": peak_kb / 1024,
                   "n_total": model.n_total, "frequencies_hz": modes.frequencies_hz.tolist(),
                   "damping_ratios": modes.damping_ratios.tolist()}))
 """
