@@ -315,3 +315,112 @@ def test_cli_reproduce_bad_output(tmp_path, capsys):
     for nameless in ("", "."):
         with pytest.raises(OutputError, match="must name a folder"):
             report.reproduce(nameless)
+
+
+def _first_mode_and_nearest(loop_reduced: np.ndarray, loop_full: np.ndarray):
+    """The reduced loop's lowest oscillatory pole and the full loop's pole nearest it."""
+    lam_r = np.linalg.eigvals(loop_reduced)
+    osc = lam_r[lam_r.imag > 1e-9 * np.abs(lam_r)]
+    first = osc[np.argmin(np.abs(osc))]
+    lam = np.linalg.eigvals(loop_full)
+    return first, lam[np.argmin(np.abs(lam - first))], lam, lam_r
+
+
+def _assert_row_matches(row: dict, loop_reduced: np.ndarray, loop_full: np.ndarray):
+    first, nearest, lam, lam_r = _first_mode_and_nearest(loop_reduced, loop_full)
+    # Damping and frequency read off eigenvalues computed here (-re/|lambda|, |lambda|/2 pi).
+    assert row["reduced_damping_ratio"] == pytest.approx(-first.real / abs(first), rel=1e-8)
+    assert row["full_damping_ratio"] == pytest.approx(-nearest.real / abs(nearest), rel=1e-8)
+    assert row["full_frequency_hz"] == pytest.approx(abs(nearest) / (2 * np.pi), rel=1e-10)
+    # Largest real part: measured equal to the last bit (same LAPACK routine on matrices
+    # assembled two ways); the tolerance leaves room for the assembly's rounding.
+    assert row["max_real_part"] == pytest.approx(lam.real.max(), rel=1e-8, abs=1e-9)
+    assert row["stable"] == bool(np.all(lam.real < 0))
+    assert row["reduced_stable"] == bool(np.all(lam_r.real < 0))
+
+
+def test_full_loop_against_closed_loops_assembled_here(experiment_run):
+    from acld.control import design_lqr
+    from acld.lqg import design_lqg
+    from acld.paper import TABLE4_Q10_R
+
+    results, _ = experiment_run
+    assert set(results["full_loop"]) == set(STRUCTURES)
+    # Independent route: the modal reduction, the full state space and both loops built
+    # here from their definitions (u = -K modal_filter Y; plant and LQG in feedback).
+    reduction = acld.reduce_model(acld.paper_config("structure1"), method="modal")
+    plant, reduced = full_state_space(reduction.full), reduction.reduced
+    q = np.full(reduced.n_states, 10.0)
+    vc = plant.voltage_columns
+    k, _, _ = design_lqr(reduced, q, TABLE4_Q10_R)
+    rows = results["full_loop"]["structure1"]["Q = 10 I"]
+    _assert_row_matches(rows["state_feedback"], reduced.a - reduced.b[:, vc] @ k,
+                        plant.a - plant.b[:, vc] @ k @ reduced.modal_filter)
+    ctrl = design_lqg(reduced, q, TABLE4_Q10_R, sensor="tip_velocity")
+    row = slice(ctrl.sensor_row, ctrl.sensor_row + 1)
+
+    def with_lqg(m):  # Dc = 0: u = Cc xc, xc' = Ac xc + Bc (C x + D u)
+        b, c, d = m.b[:, m.voltage_columns], m.c[row], m.d[row, m.voltage_columns]
+        return np.block([[m.a, b @ ctrl.c], [ctrl.b @ c, ctrl.a + ctrl.b @ d @ ctrl.c]])
+
+    _assert_row_matches(rows["lqg_tip_velocity"], with_lqg(reduced), with_lqg(plant))
+    for sets in results["full_loop"].values():
+        for r in (r for rows in sets.values() for r in rows.values()):
+            assert r["spillover_unstable"] == (r["reduced_stable"] and not r["stable"])
+
+
+def test_full_loop_on_a_two_patch_beam_leaves_the_truncated_modes_alone():
+    from acld.control import design_lqr
+
+    structure = experiments.prepare_structure("two patches", two_patch_beam())
+    reduced = structure.modal.reduced
+    q = np.full(reduced.n_states, 10.0)
+    row = experiments.full_loop({"two patches": structure},
+                                {"two patches": {"Q = 10 I": (q, 0.01)}}
+                                )["two patches"]["Q = 10 I"]["state_feedback"]
+    k, _, _ = design_lqr(reduced, q, 0.01)
+    assert k.shape == (2, reduced.n_states)
+    plant = full_state_space(structure.modal.full)
+    vc = plant.voltage_columns
+    loop = plant.a - plant.b[:, vc] @ k @ reduced.modal_filter
+    _assert_row_matches(row, reduced.a - reduced.b[:, vc] @ k, loop)
+    # Block triangular in modal coordinates: every open-loop pole outside the retained
+    # modes is still a closed-loop pole (second reference: the open-loop eigenvalues;
+    # measured 2.2e-12 relative).
+    lam_open = np.linalg.eigvals(plant.a)
+    lam = np.linalg.eigvals(loop)
+    retained = reduced.eigenvalues
+    kept = [z for z in lam_open
+            if np.min(np.abs(np.concatenate([retained, retained.conj()]) - z)) > 1e-6 * abs(z)]
+    assert len(kept) == lam_open.size - 2 * reduced.n_modes
+    assert max(np.min(np.abs(lam - z)) / abs(z) for z in kept) < 1e-10
+
+
+def _spillover_lines(text: str) -> list[str]:
+    return [line for line in text.splitlines() if line.startswith("**Spillover:")]
+
+
+def test_spillover_is_flagged_exactly_when_a_full_loop_is_unstable(experiment_run):
+    results = copy.deepcopy(experiment_run[0])
+    rows = [r for sets in results["full_loop"].values() for rs in sets.values()
+            for r in rs.values()]
+    unstable = [r for r in rows if not r["stable"]]
+    assert len(_spillover_lines(report.render_markdown(results))) == len(unstable)
+    claim = {c["id"]: c for c in judge_claims(results)}["truncated_design_controls_full_model"]
+    assert claim["holds"] == (not unstable)
+    for r in rows:
+        r.update(stable=True, spillover_unstable=False)
+    text = report.render_markdown(results)
+    assert _spillover_lines(text) == [] and "destabilises" not in text
+    assert {c["id"]: c for c in judge_claims(results)}[
+        "truncated_design_controls_full_model"]["holds"]
+    case = results["full_loop"]["structure2"]["Q = 10 I"]["state_feedback"]
+    case.update(stable=False, spillover_unstable=True, max_real_part=12.5, worst_pole_hz=345.6)
+    text = report.render_markdown(results)
+    assert _spillover_lines(text) == [
+        "**Spillover: LQR through the modal filter on structure2 (Q = 10 I) destabilises the "
+        "full model (growth 12.5 1/s at 345.6 Hz)**"]
+    section = text[text.index("## Reduced vs full closed loop"):]
+    assert section.index("**Spillover:") < section.index("| structure |")
+    claim = {c["id"]: c for c in judge_claims(results)}["truncated_design_controls_full_model"]
+    assert not claim["holds"] and "growth 12.5 1/s at 345.6 Hz" in claim["why"]

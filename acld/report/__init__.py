@@ -4,7 +4,8 @@ The stages, each with its input and output:
 
 1. ``experiments``: paper beams -> results. Each beam is built and reduced once
    (:func:`~acld.report.experiments.prepare_structure`); each experiment (Table 2,
-   condensation and truncation, tuning, Table 4, Figs. 7-8, 9-13, 14-16) is one function
+   condensation and truncation, tuning, Table 4, Figs. 7-8, 9-13, 14-16, the loop closed
+   on the full model) is one function
    returning a JSON-ready dict, plus the curves of its figures.
 2. ``claims``: results -> the paper's qualitative claims, each with its id, verdict,
    evidence and (when it fails) an explanation from the numbers.
@@ -58,7 +59,7 @@ def _tuning_experiments(structures: dict, settings: PSOSettings, seed: int, budg
 
 
 def _response_experiments(structures: dict, res: dict, seed: int, log) -> tuple[dict, dict]:
-    """Table 4 and Figs. 7-16, from the tuned weights in ``res``."""
+    """Table 4, Figs. 7-16 and the full-model loops, from the tuned weights in ``res``."""
     log("Table 4 and responses")
     weights = ex.table4_weights(res["tuning"], structures["structure1"].model.n_states)
     s1 = structures["structure1"].model
@@ -70,6 +71,8 @@ def _response_experiments(structures: dict, res: dict, seed: int, log) -> tuple[
     out["free_vibration"], curves["free_vibration"] = ex.free_vibrations(structures, weights)
     out["excitations"], curves["excitations"] = ex.excitations(
         structures["structure3"].model, res["tuning"]["structure3"], seed)
+    log("loops closed on the full GHM model")
+    out["full_loop"] = ex.full_loop(structures, ex.full_loop_weights(res["tuning"], s1.n_states))
     return out, curves
 
 

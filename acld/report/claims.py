@@ -183,6 +183,33 @@ def _white_noise(results: dict) -> Verdict:
     return Verdict(holds, evidence, why)
 
 
+def _full_loop_rows(results: dict) -> list[tuple[str, str, dict]]:
+    """``(controller key, case, row)`` of every loop closed on the full model."""
+    return [(key, f"{key} on {s} ({label})", r) for s, sets in results["full_loop"].items()
+            for label, rows in sets.items() for key, r in rows.items()]
+
+
+def _truncated_design(results: dict) -> Verdict:
+    rows = _full_loop_rows(results)
+    keys = list(dict.fromkeys(key for key, _, _ in rows))
+    counts = "; ".join(f"{key}: {sum(r['stable'] for k, _, r in rows if k == key)} of "
+                       f"{sum(k == key for k, _, _ in rows)} stable" for key in keys)
+    state = [r for key, _, r in rows if key == "state_feedback"]
+    shift = max(abs(r["full_damping_ratio"] - r["reduced_damping_ratio"]) for r in state)
+    evidence = (f"full GHM loops: {counts}; through the modal filter the first-mode damping "
+                f"moves by at most {100 * shift:.2g} percentage points")
+    unstable = [(key, case, r) for key, case, r in rows if not r["stable"]]
+    why = " ".join(
+        f"{case}: growth {r['max_real_part']:.4g} 1/s at {r['worst_pole_hz']:.5g} Hz"
+        + (" (stable on the reduced model: spillover)." if r["spillover_unstable"] else ".")
+        for _, case, r in unstable)
+    if unstable and all(r["stable"] for r in state):
+        why = ("State feedback through a modal filter built from the full model's left "
+               "eigenvectors observes no truncated mode and leaves every loop stable; a tip "
+               "sensor sees the truncated modes and the LQG's voltage excites them. " + why)
+    return Verdict(not unstable, evidence, why)
+
+
 CLAIMS = (
     Claim("first_frequency_falls_towards_tip",
           "The closer the treatment is to the root, the higher the first frequency",
@@ -202,6 +229,10 @@ CLAIMS = (
     Claim("white_noise_controlled_least",
           "White noise is controlled less well than an impulse or an aperiodic force",
           _white_noise),
+    Claim("truncated_design_controls_full_model",
+          "A controller designed on the truncated modal model controls the full system "
+          "(conclusion 2: the retained modes are controlled independently)",
+          _truncated_design),
 )
 
 

@@ -1,7 +1,8 @@
 """The experiments of the paper's section 5, one function each.
 
-Every paper beam is built and reduced once (:func:`prepare_structure`, the only place the
-report makes a model); the truncation variants are cut from the same condensed state
+Every paper beam is built and reduced once per route (:func:`prepare_structure`, the only
+place the report makes a model: the paper's condensation route for the paper's tables, the
+modal route for the loops closed on the full model); the truncation variants are cut from the same condensed state
 space, never rebuilt. Each experiment takes what it needs and returns a JSON-ready dict;
 one that feeds figures returns ``(results, curves)``, where ``curves`` holds the arrays
 that :mod:`acld.report.render` draws and that ``results.json`` does not keep.
@@ -16,9 +17,11 @@ import numpy as np
 import scipy.linalg as sla
 
 from .. import paper
+from ..closedloop import check_output_feedback, check_state_feedback
 from ..config import BeamConfig, paper_config
 from ..control import closed_loop_modes, design_lqr
 from ..excitations import excite
+from ..lqg import SENSORS, design_lqg
 from ..modal import real_indices
 from ..models import TIP_DISPLACEMENT, TIP_VELOCITY, ReducedModel, StateSpaceModel
 from ..objectives import RELEASE_DISPLACEMENT_M, VOLTAGE_WEIGHT, evaluate, make_problem
@@ -48,6 +51,10 @@ EXTRA_R = 0.004
 SENSITIVITY_VOLTAGE_WEIGHTS = (1e-1, 1e-2, VOLTAGE_WEIGHT)
 #: A force's power within this fraction of a retained resonance counts as resonant.
 RESONANCE_BAND = 0.1
+#: The controllers closed around the full GHM model (:func:`full_loop`), by key.
+FULL_LOOP_CONTROLLERS = {"state_feedback": "LQR through the modal filter",
+                         **{f"lqg_{sensor}": f"LQG, {sensor.replace('_', ' ')} sensor"
+                            for sensor in SENSORS}}
 
 
 @dataclass(frozen=True)
@@ -60,6 +67,9 @@ class Structure:
         ``"structure1"`` .. ``"structure3"``.
     reduction : Reduction
         Full GHM model, its modes, the condensed model and the paper's pure truncation.
+    modal : Reduction
+        The same beam reduced from the full GHM model's own modes (``method="modal"``): its
+        modal filter acts on the full model's state, so a loop can be closed around it.
     full : StateSpaceModel
         The full GHM model's state space (the reference of every FRF error).
     corrected : dict of str to ReducedModel
@@ -69,6 +79,7 @@ class Structure:
 
     name: str
     reduction: Reduction
+    modal: Reduction
     full: StateSpaceModel
     corrected: dict
 
@@ -127,11 +138,12 @@ def prepare_structure(name: str, config: BeamConfig | None = None) -> Structure:
     config : BeamConfig, optional
         Default: the paper configuration ``name``.
     """
-    reduction = reduce_beam(paper_config(name) if config is None else config)
+    config = paper_config(name) if config is None else config
+    reduction = reduce_beam(config)
     full = full_state_space(reduction.full)
     dc_gain = static_tip_gain(reduction.full, full_model_inputs(reduction.full))
     corrected = {c: truncate_with(reduction, c, dc_gain) for c in CORRECTIONS}
-    return Structure(name, reduction, full, corrected)
+    return Structure(name, reduction, reduce_model(config, method="modal"), full, corrected)
 
 
 def _rel(ours: float, theirs: float) -> float | None:
@@ -563,3 +575,61 @@ def excitations(model: ReducedModel, tuning: dict, seed: int) -> tuple[dict, dic
                         "closed": (c.time_s, c.tip_velocity_m_s * 1e3)}
     results["impulse"]["paper_settling_s"] = paper.IMPULSE_SETTLING_S
     return results, curves
+
+
+# -- The loop closed on the full model (issue 8) -----------------------------------------
+
+def full_loop_weights(tuning: dict, n_states: int) -> dict:
+    """Per structure: its own tuned weights (closed-loop objective, PSO) and Q = 10 I.
+
+    Parameters
+    ----------
+    tuning : dict
+        The result of the tuning experiment.
+    n_states : int
+        Size of Q.
+    """
+    return {s: {f"{s} opt": tuned_weights(runs["closed_loop"]["pso"]),
+                "Q = 10 I": (np.full(n_states, 10.0), paper.TABLE4_Q10_R)}
+            for s, runs in tuning.items()}
+
+
+def _full_loop_row(check) -> dict:
+    first = {key: float(values[0]) for key, values in check.reduced_vs_full().items()}
+    re, im = check.worst_pole
+    return {**first, "stable": check.stable, "reduced_stable": check.reduced_stable,
+            "spillover_unstable": check.spillover_unstable,
+            "max_real_part": check.max_real_part, "worst_pole": [re, im],
+            "worst_pole_hz": float(np.hypot(re, im) / (2 * np.pi)),
+            "n_states": check.n_states, "summary": check.summary}
+
+
+def full_loop(structures: dict, weights: dict) -> dict:
+    """Each design on the modal reduced model closed around the full GHM model.
+
+    Per structure and weight set: the LQR gain through the reduced model's modal filter
+    (:func:`acld.closedloop.check_state_feedback`) and an LQG with each tip sensor at the
+    default noises (:func:`acld.closedloop.check_output_feedback`). First-mode damping of
+    the reduced loop beside the full loop's nearest pole, stability and the largest real
+    part of the full loop.
+
+    Parameters
+    ----------
+    structures : dict of str to Structure
+        Their ``modal`` reductions are used (the paper's route has no filter on the full
+        model's state).
+    weights : dict
+        Structure to ``{label: (q, r)}`` (:func:`full_loop_weights`).
+    """
+    out = {}
+    for s, sets in weights.items():
+        reduction = structures[s].modal
+        out[s] = {}
+        for label, (q, r) in sets.items():
+            gain, _, _ = design_lqr(reduction.reduced, q, r)
+            checks = {"state_feedback": check_state_feedback(reduction, gain)}
+            for sensor in SENSORS:
+                controller = design_lqg(reduction.reduced, q, r, sensor=sensor)
+                checks[f"lqg_{sensor}"] = check_output_feedback(reduction, controller)
+            out[s][label] = {key: _full_loop_row(c) for key, c in checks.items()}
+    return out

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .experiments import STRUCTURES
+from .experiments import FULL_LOOP_CONTROLLERS, STRUCTURES
 
 #: Fig. 10 and 11 are the responses of structures 1 and 2.
 RESPONSE_FIGURE = {"structure1": 10, "structure2": 11}
@@ -234,6 +234,45 @@ def _excitations(res: dict) -> list[str]:
                     "", *_images(*EXCITATION_FIGURES), ""]
 
 
+def _spillover_lines(res: dict) -> list[str]:
+    """One loud line per full loop that is unstable, from the numbers."""
+    lines = []
+    for s, sets in res["full_loop"].items():
+        for label, rows in sets.items():
+            for key, r in rows.items():
+                if r["stable"]:
+                    continue
+                what = f"{FULL_LOOP_CONTROLLERS[key]} on {s} ({label})"
+                cause = ("Spillover" if r["spillover_unstable"] else
+                         "Unstable, on the reduced model too")
+                lines.append(f"**{cause}: {what} destabilises the full model (growth "
+                             f"{r['max_real_part']:.4g} 1/s at {r['worst_pole_hz']:.5g} Hz)**")
+    return lines + [""] if lines else []
+
+
+def _full_loop(res: dict) -> list[str]:
+    lines = ["## Reduced vs full closed loop", "", *_spillover_lines(res),
+             "Each design on the 4-mode model reduced from the full GHM model's own modes, "
+             "closed around the full GHM model: the LQR through the reduced model's modal "
+             "filter, the LQG (Kalman filter + the same LQR gain) through a tip sensor at the "
+             "default noises. First mode: the reduced loop's first oscillatory pole and the "
+             "full loop's pole nearest it.", "",
+             "| structure | weights | controller | first mode, reduced loop | full loop | "
+             "full loop stable | largest real part |", "|---|---|---|---|---|---|---|"]
+    for s, sets in res["full_loop"].items():
+        for label, rows in sets.items():
+            for key, r in rows.items():
+                verdict = ("yes" if r["stable"] else
+                           "**NO (spillover)**" if r["spillover_unstable"] else "**NO**")
+                lines.append(f"| {s} | {label} | {FULL_LOOP_CONTROLLERS[key]} | "
+                             f"{100 * r['reduced_damping_ratio']:.2f}% at "
+                             f"{r['reduced_frequency_hz']:.3f} Hz | "
+                             f"{100 * r['full_damping_ratio']:.2f}% at "
+                             f"{r['full_frequency_hz']:.3f} Hz | {verdict} | "
+                             f"{r['max_real_part']:.4g} 1/s at {r['worst_pole_hz']:.5g} Hz |")
+    return lines + [""]
+
+
 def _claims(res: dict) -> list[str]:
     lines = ["## The paper's qualitative claims, checked on our numbers", "",
              "| claim | holds | evidence | why not |", "|---|---|---|---|"]
@@ -270,7 +309,7 @@ def _differences(res: dict) -> list[str]:
 
 #: The report's sections in order; a new experiment adds one block here.
 SECTIONS = (_table2, _condensation, _truncation, _tuning, _table3, _table4, _free_vibration,
-            _excitations, _claims, _differences)
+            _excitations, _full_loop, _claims, _differences)
 
 
 def render_markdown(results: dict) -> str:
