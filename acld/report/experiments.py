@@ -2,9 +2,9 @@
 
 Every paper beam is built and reduced once per route (:func:`prepare_structure`, the only
 place the report makes a model: the paper's condensation route for the paper's tables, the
-modal route for the loops closed on the full model); the truncation variants are cut from the same condensed state
-space, never rebuilt. Each experiment takes what it needs and returns a JSON-ready dict;
-one that feeds figures returns ``(results, curves)``, where ``curves`` holds the arrays
+modal route for the loops closed on the full model); the truncation variants are cut from
+the same condensed state space, never rebuilt. Each experiment takes what it needs and
+returns a JSON-ready dict; one that feeds figures returns ``(results, curves)``, where ``curves`` holds the arrays
 that :mod:`acld.report.render` draws and that ``results.json`` does not keep.
 """
 
@@ -405,6 +405,17 @@ def table3(tuning: dict) -> dict:
 
 # -- Table 4 and the responses -----------------------------------------------------------
 
+def equal_weights(n_states: int) -> tuple[np.ndarray, float]:
+    """Table 4's equal weights: ``Q = 10 I`` with ``R = paper.TABLE4_Q10_R`` (ours).
+
+    Parameters
+    ----------
+    n_states : int
+        Size of Q.
+    """
+    return np.full(n_states, 10.0), paper.TABLE4_Q10_R
+
+
 def table4_weights(tuning: dict, n_states: int) -> dict:
     """The three weight sets of Table 4: each structure's tuned ones and Q = 10 I.
 
@@ -416,7 +427,7 @@ def table4_weights(tuning: dict, n_states: int) -> dict:
         Size of Q.
     """
     weights = {f"{s} opt": tuned_weights(tuning[s]["closed_loop"]["pso"]) for s in CONTROLLED}
-    weights["Q = 10 I"] = (np.full(n_states, 10.0), paper.TABLE4_Q10_R)
+    weights["Q = 10 I"] = equal_weights(n_states)
     return weights
 
 
@@ -585,12 +596,12 @@ def full_loop_weights(tuning: dict, n_states: int) -> dict:
     Parameters
     ----------
     tuning : dict
-        The result of the tuning experiment.
+        The result of the tuning experiment, every structure of it.
     n_states : int
         Size of Q.
     """
     return {s: {f"{s} opt": tuned_weights(runs["closed_loop"]["pso"]),
-                "Q = 10 I": (np.full(n_states, 10.0), paper.TABLE4_Q10_R)}
+                "Q = 10 I": equal_weights(n_states)}
             for s, runs in tuning.items()}
 
 
