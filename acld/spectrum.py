@@ -240,8 +240,8 @@ def lowest_modes(mass, damping, stiffness, n_physical: int, n_modes: int | None 
         sp_ = sps.diags(scale[:n_physical])
         static = (None if static_stiffness is None else
                   sp_ @ sps.csr_matrix(static_stiffness()) @ sp_)
-        lam, phi, distance = _sparse_pairs(ms, ds, ks, n_physical, n_modes, static,
-                                           creep_shifts)
+        lam, phi, distance, brackets = _sparse_pairs(ms, ds, ks, n_physical, n_modes,
+                                                     static, creep_shifts)
         res = _scaled_residuals(lam, phi, ms, ds, ks)
     _check_pairs(lam, res)
     phi = phi * scale[:, None]
@@ -249,7 +249,23 @@ def lowest_modes(mass, damping, stiffness, n_physical: int, n_modes: int | None 
         lam = refine_eigenvalues(lam, phi, m, d, stiffness_form)
     if method == "sparse":
         lam, phi = _unique(lam, phi, distance)
-    return _classify(lam, phi, m, d, n_physical, keep_internal, method)
+    modes = _classify(lam, phi, m, d, n_physical, keep_internal, method)
+    if method == "sparse":
+        _check_brackets(modes, brackets)
+    return modes
+
+
+def _check_brackets(modes: "ModeSet", brackets: np.ndarray) -> None:
+    """Every wanted mode found: each undamped guess (rad/s, static and high-frequency
+    modulus) has a structural mode near it. A mode the shifts missed would otherwise
+    shift the numbering silently."""
+    found = np.abs(modes.eigenvalues)
+    for j, (low, high) in enumerate(brackets):
+        if not np.any((found >= 0.7 * low) & (found <= 1.3 * high)):
+            raise NumericalError(
+                f"modes: no structural mode found near the undamped estimate of mode "
+                f"{j + 1} ({low / 2 / np.pi:.4g}-{high / 2 / np.pi:.4g} Hz) by the sparse "
+                f"route; use fewer elements so that the dense route applies")
 
 
 def _dense_pairs(m, d, k) -> tuple[np.ndarray, np.ndarray]:
@@ -295,9 +311,21 @@ def _shift_invert(m, d, k, sigma: complex, count: int):
 
     op = spla.LinearOperator((2 * n, 2 * n), matvec=matvec, dtype=dtype)
     count = min(count, 2 * n - 2)
-    # The eigenvalues are refined afterwards (refine_eigenvalues): 1e-10 is plenty.
-    mu, vectors = spla.eigs(op, k=count, which="LM", tol=1e-10, maxiter=20 * n,
-                            ncv=min(2 * n - 1, max(2 * count + 1, 20)))
+    # The eigenvalues are refined afterwards (refine_eigenvalues): 1e-10 is plenty. A
+    # cluster near the shift (GHM-internal modes of a term with zeta < 1) slows Arnoldi
+    # down: retry once with a wider basis, then keep what converged.
+    for ncv, maxiter in ((max(2 * count + 1, 20), 100), (max(4 * count + 1, 80), 150)):
+        try:
+            mu, vectors = spla.eigs(op, k=count, which="LM", tol=1e-10, maxiter=maxiter,
+                                    ncv=min(2 * n - 1, ncv))
+            break
+        except spla.ArpackNoConvergence as exc:
+            mu, vectors = exc.eigenvalues, exc.eigenvectors
+    if mu.size == 0:
+        raise NumericalError(f"modes: the sparse eigen-solver did not converge near "
+                             f"{abs(sigma) / 2 / np.pi:.4g} Hz (an eigenvalue cluster, e.g. "
+                             f"GHM-internal modes of a term with zeta < 1); use fewer elements "
+                             f"so that the dense route applies")
     return sigma + 1.0 / mu, vectors[:n]
 
 
@@ -336,7 +364,7 @@ def _sparse_pairs(m, d, k, n_physical, n_modes, static_stiffness, creep_shifts):
     phi[:, real] = phi[:, real].real
     # How far each pair lies from its own shift, relative: the nearer, the more accurate.
     distance = np.abs(lam - owner) / np.maximum(np.abs(lam), 1e-300)
-    return lam, phi, distance
+    return lam, phi, distance, np.column_stack([lower, upper])[:n_modes]
 
 
 def _unique(lam, phi, distance, tolerance: float = 1e-4):

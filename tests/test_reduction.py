@@ -358,3 +358,18 @@ def test_fine_meshes_converge_monotonically_to_1e6():
     assert abs(f1[-1] / converged - 1) < 1e-6
     np.testing.assert_allclose(runs[2000].frequencies_hz, runs[1000].frequencies_hz, rtol=1e-5)
     np.testing.assert_allclose(runs[2000].damping_ratios, runs[1000].damping_ratios, rtol=1e-3)
+
+
+@pytest.mark.slow
+def test_sparse_route_through_a_cluster_of_internal_modes():
+    # A lightly damped GHM term (zeta = 0.05 at 159 Hz) puts 201 internal modes next to
+    # structural mode 2: Arnoldi converges slowly there. The sparse route must still give
+    # the dense route's structural modes (reference: the dense solve of the same model).
+    from acld.pipeline import model_modes
+
+    model = acld.build_model(_with_patch(start=0.0, length=0.2616, elements=100,
+                                         terms=[(6.0, 4.0, 1e4), (0.5, 0.05, 1000.0)]))
+    dense = model_modes(model, 4, method="dense").first(4)
+    sparse = model_modes(model, 4, method="sparse").first(4)
+    np.testing.assert_allclose(sparse.eigenvalues, dense.eigenvalues, rtol=1e-9)
+    assert dense.internal_eigenvalues.size > 100 and sparse.internal_eigenvalues.size > 0
