@@ -321,6 +321,9 @@ def _shift_invert(m, d, k, sigma: complex, count: int):
             break
         except spla.ArpackNoConvergence as exc:
             mu, vectors = exc.eigenvalues, exc.eigenvectors
+        except spla.ArpackError as exc:
+            raise NumericalError(f"modes: the sparse eigen-solver failed near "
+                                 f"{abs(sigma) / 2 / np.pi:.4g} Hz ({exc})") from None
     if mu.size == 0:
         raise NumericalError(f"modes: the sparse eigen-solver did not converge near "
                              f"{abs(sigma) / 2 / np.pi:.4g} Hz (an eigenvalue cluster, e.g. "
