@@ -191,7 +191,10 @@ def _modes(args) -> int:
             "n_physical": model.n_physical, "n_dissipation": model.n_dissipation,
             "frequencies_hz": modes.frequencies_hz, "damping_ratios": modes.damping_ratios,
             "creep_rates": modes.creep_rates,
-            "skipped_internal_modes": [[z.real, z.imag] for z in modes.internal_eigenvalues],
+            # The same records as `reduce --json` and the model files.
+            "skipped_internal_modes": [
+                {"frequency_hz": float(abs(z) / (2 * np.pi)),
+                 "damping_ratio": float(-z.real / abs(z))} for z in modes.internal_eigenvalues],
             **extra,
         })
         return 0
@@ -321,14 +324,7 @@ def _lqr_arguments(p) -> None:
 
     _model_arguments(p)
     _modes_argument(p, "retained modes")
-    p.add_argument("--q", default="1",
-                   help="Q diagonal on the scaled modal states: one value or one per state "
-                        "(-, >= 0)")
-    p.add_argument("--r", default=str(LQR_R),
-                   help=f"R diagonal: weight of each patch voltage in units of V_ref = "
-                        f"{REFERENCE_VOLTAGE_V:g} V, one value or one per patch (-, > 0)")
-    p.add_argument("--weights", help="read q and r from a weights file of `acld tune "
-                                     "--output` (.json; instead of --q, --r)")
+    _lq_weight_arguments(p)
     p.add_argument("--method", choices=METHODS, default=_default(lqr, "method"),
                    help="Riccati solver (default: slycot where installed, else scipy)")
     p.add_argument("--tip-load", type=float, default=None, metavar="N",
@@ -361,13 +357,7 @@ def _lqr(args) -> int:
                        keep_internal=args.keep_internal_modes, backend=args.backend)
     model = red.reduced
     require_controllable(model)
-    n, m = model.n_states, model.n_voltages
-    if args.weights:
-        from .tune import load_weights
-
-        q, r, _ = load_weights(args.weights, n, m)
-    else:
-        q, r = _weights(args.q, n, "--q"), _weights(args.r, m, "--r", positive=True)
+    q, r = _lq_weights(args, model)
     method = args.method or default_method()
     k, _, e = design_lqr(model, q, r, method=method)
     freq, zeta = closed_loop_modes(e)
@@ -428,6 +418,35 @@ def _lqr(args) -> int:
     return 0
 
 
+def _lq_weight_arguments(p) -> None:
+    """``--q``, ``--r`` and ``--weights`` of the commands that design an LQR."""
+    from .truncate import REFERENCE_VOLTAGE_V
+
+    p.add_argument("--q", default=None,
+                   help="Q diagonal on the scaled modal states: one value or one per state "
+                        "(-, >= 0; default 1)")
+    p.add_argument("--r", default=None,
+                   help=f"R diagonal: weight of each patch voltage in units of V_ref = "
+                        f"{REFERENCE_VOLTAGE_V:g} V, one value or one per patch "
+                        f"(-, > 0; default {LQR_R:g})")
+    p.add_argument("--weights", help="read q and r from a weights file of `acld tune "
+                                     "--output` (.json; instead of --q, --r)")
+
+
+def _lq_weights(args, model):
+    """``(q, r)`` diagonals for ``model`` from ``--weights`` or ``--q``/``--r``."""
+    n, m = model.n_states, model.n_voltages
+    if args.weights is not None:
+        if args.q is not None or args.r is not None:
+            raise ModelError("--weights: give either a weights file or --q/--r, not both")
+        from .tune import load_weights
+
+        q, r, _ = load_weights(args.weights, n, m)
+        return q, r
+    return (_weights("1" if args.q is None else args.q, n, "--q"),
+            _weights(str(LQR_R) if args.r is None else args.r, m, "--r", positive=True))
+
+
 def _weight_values(text: str, option: str = "--q", positive: bool = False) -> list[float]:
     """The numbers of ``--q`` (each finite and >= 0) or ``--r`` (``positive``: > 0),
     before their count is known."""
@@ -469,9 +488,7 @@ def _lqg_arguments(p) -> None:
                             f"{v:g} for {k}" for k, v in DEFAULT_SENSOR_NOISE.items()))
     p.add_argument("--process-noise", type=float, default=DEFAULT_PROCESS_NOISE,
                    help="tip force noise, two-sided spectral density (N/sqrt(Hz))")
-    p.add_argument("--q", default="1", help="Q diagonal: one value or one per state (-)")
-    p.add_argument("--r", type=float, default=LQR_R,
-                   help="R (-): the voltage in units of V_ref = 100 V")
+    _lq_weight_arguments(p)
     p.add_argument("--method", choices=METHODS, default=_default(design_lqg, "method"),
                    help="Riccati solver")
     p.add_argument("--output", "--out", dest="output", required=True,
@@ -513,8 +530,6 @@ def _lqg(args) -> int:
 
     output = check_output_path(args.output, "--output", (".npz",))
     n_modes = integer("--modes", args.modes, minimum=1)
-    q = _weights(args.q, 2 * n_modes)
-    r = number("--r", args.r, positive=True)
     sensor_noise = (None if args.sensor_noise is None
                     else number("--sensor-noise", args.sensor_noise, positive=True))
     process_noise = number("--process-noise", args.process_noise, positive=True)
@@ -531,6 +546,7 @@ def _lqg(args) -> int:
                        keep_internal=args.keep_internal_modes, backend=args.backend)
     model = red.reduced
     require_controllable(model)
+    q, r = _lq_weights(args, model)
     ctrl = design_lqg(model, q, r, sensor=args.sensor, sensor_noise=sensor_noise,
                       process_noise=process_noise, method=args.method)
     margins = lqg_margins(model, ctrl) if model.n_voltages == 1 else None
@@ -540,7 +556,8 @@ def _lqg(args) -> int:
     result = {
         "config": name, "output": str(output), "sensor": ctrl.sensor,
         "sensor_noise": ctrl.sensor_noise, "process_noise_n": ctrl.process_noise,
-        "q": q.tolist(), "r": r, "method": args.method, "n_controller_states": ctrl.n_states,
+        "q": q.tolist(), "r": r.tolist(), "method": args.method,
+        "n_controller_states": ctrl.n_states,
         "margins": margins.as_dict() if margins is not None else None,
         "margins_note": None if margins is not None else
         f"margins at the plant input need one voltage; the model has {model.n_voltages}",
@@ -901,8 +918,15 @@ def _optimise(args) -> int:
     if args.json:
         _print_json(result.as_dict())
         return 0
-    print(f"best {result.objective} = {result.value:.6g} after {result.evaluations} designs "
-          f"in {result.seconds:.1f} s: "
+    from .optimise import describe_best
+
+    figures = result.evaluation.figures or {}
+    if any(v > r for v, r in zip(figures.get("peak_voltages_v", ()),
+                                 figures.get("voltage_ratings_v", ()))):
+        print("acld: warning: the best design exceeds a patch's voltage rating (see the "
+              "snippet's comment); widen the box or lower the weights", file=sys.stderr)
+    print(f"best: {describe_best(result.objective, result.evaluation)} after "
+          f"{result.evaluations} designs in {result.seconds:.1f} s: "
           + ", ".join(f"{k} = {v:.6g}" for k, v in result.x.items()), file=sys.stderr)
     print(result.snippet, end="")
     return 0

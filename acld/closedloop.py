@@ -114,15 +114,26 @@ def pole_pairs(eigenvalues, cutoff_rad_s: float) -> np.ndarray:
     return np.column_stack([lam.real, lam.imag])
 
 
-def _stability(eigenvalues) -> tuple[bool, float, int]:
-    """(no pole right of the marginal band, largest real part, poles in the band)."""
+def _stability(eigenvalues) -> tuple[bool, float, int, complex]:
+    """(no pole right of the marginal band, largest real part outside the band, poles in
+    the band, the pole with that largest real part). Poles in the band count as undamped
+    (real part 0), so the flag and the figure always agree."""
     lam = np.asarray(eigenvalues, dtype=complex)
     if not np.all(np.isfinite(lam)):
         raise NumericalError("closed loop: eigenvalues are not finite")
     band = MARGINAL_TOLERANCE * np.abs(lam)
+    inside = np.abs(lam.real) <= band
     unstable = np.count_nonzero(lam.real > band)
-    marginal = np.count_nonzero(np.abs(lam.real) <= band)
-    return bool(unstable == 0), float(lam.real.max()), int(marginal)
+    outside = lam[~inside]
+    if outside.size:
+        worst = outside[np.argmax(outside.real)]
+        largest = float(worst.real)
+    else:
+        worst, largest = lam[0], 0.0
+    if inside.any() and largest < 0:
+        largest = 0.0  # an undamped pole is the slowest
+        worst = lam[inside][0]
+    return bool(unstable == 0), largest, int(np.count_nonzero(inside)), worst
 
 
 @dataclass(frozen=True)
@@ -139,7 +150,8 @@ class FullLoopCheck:
         No closed-loop pole lies right of the imaginary axis by more than
         ``MARGINAL_TOLERANCE |lambda|``.
     max_real_part : float
-        Largest real part of the closed-loop poles (1/s).
+        Largest real part of the closed-loop poles (1/s), poles within the marginal band
+        counting as 0 (undamped): ``stable`` exactly when it is not positive.
     worst_pole : tuple of float
         ``(re, im)`` of that pole (rad/s, ``im >= 0``).
     poles : numpy.ndarray, shape (k, 2)
@@ -232,9 +244,8 @@ def _check(plant: str, full_loop: np.ndarray, reduced_loop: np.ndarray, reduced,
     cutoff = cutoff_factor * float(np.abs(reduced.eigenvalues).max())
     lam = np.linalg.eigvals(full_loop)
     lam_r = np.linalg.eigvals(reduced_loop)
-    stable, largest, marginal = _stability(lam)
-    worst = lam[np.argmax(lam.real)]
-    reduced_stable, reduced_largest, _ = _stability(lam_r)
+    stable, largest, marginal, worst = _stability(lam)
+    reduced_stable, reduced_largest, _, _ = _stability(lam_r)
     return FullLoopCheck(plant=plant, n_states=full_loop.shape[0], stable=stable,
                          max_real_part=largest,
                          worst_pole=(float(worst.real), float(abs(worst.imag))),

@@ -116,12 +116,28 @@ def _reduced(r, blocks):
     return a_mm + r.T @ a_sm + r.T @ a_ss @ r + a_ms @ r
 
 
+def matched(modes: ModalResult, reference: ModalResult) -> np.ndarray:
+    """For each reference mode, the index of the nearest eigenvalue of ``modes``.
+
+    The reference lists structural modes only (GHM-internal ones are skipped,
+    :mod:`acld.spectrum`), while a condensed model's eigenvalues may include what is left
+    of internal modes: modes are matched by eigenvalue, not by position.
+
+    Parameters
+    ----------
+    modes, reference : ModalResult
+    """
+    lam = modes.eigenvalues
+    return np.array([int(np.argmin(np.abs(lam - mu))) for mu in reference.eigenvalues],
+                    dtype=int)
+
+
 def _errors(modes: ModalResult, reference: ModalResult) -> tuple[float, float]:
-    n = reference.eigenvalues.size
-    if modes.eigenvalues.size < n:
+    if modes.eigenvalues.size < reference.eigenvalues.size:
         return np.inf, np.inf
-    f = np.max(np.abs(modes.frequencies_hz[:n] / reference.frequencies_hz - 1))
-    z = np.max(np.abs(modes.damping_ratios[:n] / reference.damping_ratios - 1))
+    pick = matched(modes, reference)
+    f = np.max(np.abs(modes.frequencies_hz[pick] / reference.frequencies_hz - 1))
+    z = np.max(np.abs(modes.damping_ratios[pick] / reference.damping_ratios - 1))
     return float(f), float(z)
 
 

@@ -55,6 +55,9 @@ from typing import Any
 from .errors import ConfigError
 
 PAPER_CONFIGS = ("bare", "structure1", "structure2", "structure3")
+#: Patch edges closer than this fraction of an element are one node (acld.mesh); a patch
+#: shorter than it is an error.
+MIN_SEGMENT_FRACTION = 1e-3
 #: Default actuator rating as an electric field (V/m) across the piezo thickness: 0.5 kV/mm,
 #: about half the coercive field of soft PZT (~1 kV/mm), a common bipolar drive limit. An
 #: assumption of ours, not a figure of the paper; set ``max_voltage`` for a real actuator.
@@ -412,8 +415,13 @@ def parse_config(data: Any, source: str = "<dict>") -> BeamConfig:
         raise ConfigError("patches", f"at most {MAX_PATCHES} patches (got {len(raw)})")
     patches = tuple(_patch(p, i, beam) for i, p in enumerate(raw))
     order = sorted(range(len(patches)), key=lambda i: patches[i].start)
+    # The mesh merges edges closer than this (acld.mesh.element_edges): an overlap that
+    # small is two patches touching, as a gap that small is.
+    h = beam.length / elements if max_length is None else min(beam.length / elements,
+                                                               max_length)
+    touching = MIN_SEGMENT_FRACTION * h
     for a, b_ in zip(order, order[1:]):
-        if patches[b_].start < patches[a].end - 1e-9 * beam.length:
+        if patches[b_].start < patches[a].end - touching:
             raise ConfigError(f"patches[{b_}]",
                               f"overlaps patches[{a}] ({patches[a].start:g}-{patches[a].end:g}"
                               f" m and {patches[b_].start:g}-{patches[b_].end:g} m)")

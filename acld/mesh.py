@@ -11,13 +11,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .config import BeamConfig
+from .config import MIN_SEGMENT_FRACTION, BeamConfig
 from .errors import ConfigError
 
 #: Names of the per-node DOF slots, in the column order of :attr:`Mesh.node_dofs`.
 NODE_DOF_NAMES = ("w", "theta", "u_b", "u_p")
-#: Edges closer than this fraction of an element are one node; a shorter patch is an error.
-MIN_SEGMENT_FRACTION = 1e-3
 #: Meshes beyond this many elements are refused before anything is allocated.
 MAX_ELEMENTS = 200_000
 

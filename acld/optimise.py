@@ -343,7 +343,8 @@ class OptimisationResult:
 
     def as_dict(self) -> dict:
         """The result as the ``--json`` object."""
-        return {"objective": self.objective, "value": self.value, "x": self.x,
+        return {"objective": self.objective, "value": self.value,
+                "summary": describe_best(self.objective, self.evaluation), "x": self.x,
                 "figures": self.evaluation.figures, "evaluations": self.evaluations,
                 "seconds": self.seconds, "toml": self.snippet}
 
@@ -427,10 +428,31 @@ def optimise(doc: dict, bounds, settings: OptimiseSettings,
     x = {k: float(v) for k, v in zip(problem.keys, best_x)}
     best_doc = problem.design(best_x)
     snippet = toml_snippet(best_doc, problem.keys,
-                           f"acld optimise: {settings.objective} = {evaluation.value!r} at "
+                           f"acld optimise: {describe_best(settings.objective, evaluation)} at "
                            + ", ".join(f"{k} = {v!r}" for k, v in x.items()))
     return OptimisationResult(settings.objective, evaluation.value, x, evaluation,
                               evaluations, time.perf_counter() - start, best_doc, snippet)
+
+
+def describe_best(objective: str, evaluation: "DesignEvaluation") -> str:
+    """The best design's figure in its own terms: the damping ratio itself (not the
+    minimised ``-zeta`` plus penalty), and each patch's peak voltage against its rating
+    where one is exceeded.
+
+    Parameters
+    ----------
+    objective : str
+    evaluation : DesignEvaluation
+    """
+    figures = evaluation.figures or {}
+    if objective != "first_mode_damping" or "zeta_cl1" not in figures:
+        return f"{objective} objective {evaluation.value:.6g} (lower is better)"
+    text = f"first-mode closed-loop damping {100 * figures['zeta_cl1']:.4g}%"
+    over = [f"patch {i}: {v:.4g} V > {r:.4g} V" for i, (v, r) in
+            enumerate(zip(figures["peak_voltages_v"], figures["voltage_ratings_v"])) if v > r]
+    if over:
+        text += " (rating exceeded, penalised: " + "; ".join(over) + ")"
+    return text
 
 
 def _describe(problem: DesignProblem, x) -> str:

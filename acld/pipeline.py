@@ -190,7 +190,8 @@ def reduce_model(config: BeamConfig, n_modes: int = 4, normalisation: str = "ref
         reduced = modal_truncation(condensed_state_space(condensed), n_modes,
                                    normalisation=normalisation,
                                    static_correction=correction != "none",
-                                   creep_modes=correction == "creep", dc_gain=dc)
+                                   creep_modes=correction == "creep", dc_gain=dc,
+                                   targets=retained.eigenvalues)
     meta = _metadata(config, full, retained, condensed, method, n_modes, normalisation,
                      correction, tol, reduced)
     reduced = dataclasses.replace(

@@ -30,8 +30,9 @@ conjugate). The matrices are symmetric, so the left eigenvector of the first-ord
 
 Structural or internal: a mode is structural when the share of its kinetic energy in the
 physical coordinates, ``phi_x^H M_xx phi_x / phi^H M phi``, is at least
-:data:`PHYSICAL_SHARE_THRESHOLD`; GHM-internal modes (oscillations of the dissipation
-coordinates themselves, possible when a term has ``zeta < 1``) have almost none.
+:data:`PHYSICAL_SHARE_THRESHOLD` (20%); GHM-internal modes (oscillations of the
+dissipation coordinates themselves, possible when a term has ``zeta < 1``) have almost
+none, and where one hybridises with a structural mode both halves of the pair are kept.
 
 After solving, every mode is checked: finite, a residual below
 :data:`RESIDUAL_TOLERANCE`, and no negative damping (a passive structure cannot gain
@@ -56,7 +57,10 @@ METHODS = ("auto", "dense", "sparse")
 #: ``"auto"`` solves densely up to this many first-order states (2 x coordinates).
 DENSE_STATE_LIMIT = 1600
 #: A mode is structural when at least this share of its kinetic energy is physical.
-PHYSICAL_SHARE_THRESHOLD = 0.5
+#: Internal modes measured: below 0.04; a structural mode hybridised with an internal one
+#: splits into two modes of about 0.48 and 0.50, both of which must stay (a rule at 0.5
+#: dropped the third bending mode of a beam with a zeta = 0.1 term at 480 Hz).
+PHYSICAL_SHARE_THRESHOLD = 0.2
 #: Largest relative residual ``|P(l) phi| / ((|l|^2 |M| + |l| |D| + |K|) |phi|)`` accepted.
 RESIDUAL_TOLERANCE = 1e-8
 #: Damping ratios below ``-NEGATIVE_DAMPING_TOLERANCE`` are a numerical failure.

@@ -123,7 +123,8 @@ def modal_truncation(model: StateSpaceModel, n_modes: int = 4,
                      normalisation: str = "reference", static_correction: bool = False,
                      creep_modes: bool = False, dc_gain: np.ndarray | None = None,
                      reference_displacement: float = REFERENCE_DISPLACEMENT_M,
-                     reference_voltage: float = REFERENCE_VOLTAGE_V) -> ReducedModel:
+                     reference_voltage: float = REFERENCE_VOLTAGE_V,
+                     targets: np.ndarray | None = None) -> ReducedModel:
     """Decouple a first-order ``model`` into complex modes and keep the lowest pairs.
 
     Parameters
@@ -147,6 +148,10 @@ def modal_truncation(model: StateSpaceModel, n_modes: int = 4,
         ``d_ref`` (m) of the "reference" normalisation.
     reference_voltage : float
         ``V_ref`` (V) of the "reference" normalisation.
+    targets : numpy.ndarray of complex, optional
+        Keep the modes nearest these eigenvalues (e.g. the full model's structural modes,
+        so that a condensed model's remnants of GHM-internal modes are not retained)
+        instead of the lowest ``n_modes``.
 
     Returns
     -------
@@ -175,6 +180,10 @@ def modal_truncation(model: StateSpaceModel, n_modes: int = 4,
                              f"separable")
     left = np.linalg.inv(vectors)  # rows: left eigenvectors with W V = I
     keep = osc[:n_modes]
+    if targets is not None:
+        targets = np.asarray(targets)[:n_modes]
+        keep = np.array([osc[int(np.argmin(np.abs(lam[osc] - mu)))] for mu in targets])
+        keep = keep[np.argsort(np.abs(lam[keep]), kind="stable")]
     dc = model.dc_gain() if (static_correction or creep_modes) else None
     creep = (_slow_creep(lam, vectors.T, left, model.b, model.c, dc,
                          np.abs(lam[keep[-1]])) if creep_modes else np.zeros(0, dtype=int))

@@ -234,3 +234,36 @@ def test_tune_refuses_a_model_with_an_uncontrollable_mode(tmp_path, capsys):
     assert main(["tune", str(path), "--method", "casadi"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "mode 1 (27.67 Hz) is uncontrollable" in err
+
+
+def test_lqg_takes_one_r_per_voltage_and_weights_files(tmp_path, capsys):
+    # Review finding: lqg took one R only. Reference: design_lqr's gain for the same
+    # per-voltage R (the LQG's regulator is that LQR).
+    import numpy as np
+
+    from acld.control import design_lqr
+    from tests.beams import TWO_PATCH_TOML, two_patch_model
+
+    path = tmp_path / "two.toml"
+    path.write_text(TWO_PATCH_TOML)
+    out = tmp_path / "c.npz"
+    assert main(["lqg", str(path), "--sensor", "tip_displacement", "--r", "0.01,0.03",
+                 "--output", str(out), "--json"]) == 0
+    reported = json.loads(capsys.readouterr().out)
+    assert reported["r"] == [0.01, 0.03]
+    from acld.lqg import load_controller
+
+    gain, _, _ = design_lqr(two_patch_model(), np.ones(8), [0.01, 0.03])
+    np.testing.assert_allclose(load_controller(out).regulator_gain, gain, rtol=1e-9)
+
+
+def test_weights_file_and_q_r_together_are_refused(tmp_path, capsys):
+    weights = tmp_path / "w.json"
+    assert main(["tune", "--paper", "structure1", "--method", "casadi", "--evaluations", "3",
+                 "--output", str(weights), "--json"]) == 0
+    capsys.readouterr()
+    for command in (["lqr", "--paper", "structure1"],
+                    ["lqg", "--paper", "structure1", "--sensor", "tip_velocity", "--output",
+                     str(tmp_path / "c.npz")]):
+        assert main(command + ["--weights", str(weights), "--q", "1"]) == 2
+        assert "not both" in capsys.readouterr().err

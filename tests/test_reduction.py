@@ -307,7 +307,7 @@ def test_ghm_internal_modes_are_skipped_listed_and_kept_on_request():
     cfg = internal_mode_beam()
     red = acld.reduce_model(cfg, n_modes=4)
     skipped = red.reduced.metadata["full_model"]["skipped_internal_modes"]
-    assert skipped and all(s["physical_share"] < 0.5 for s in skipped)
+    assert skipped and all(s["physical_share"] < 0.2 for s in skipped)
     # Reference: the pencil (QZ) has the skipped eigenvalue among its lowest ones.
     ref = pencil_modes(red.full, 8)
     internal = [s["frequency_hz"] for s in skipped if s["frequency_hz"] < 440]
@@ -373,3 +373,20 @@ def test_sparse_route_through_a_cluster_of_internal_modes():
     sparse = model_modes(model, 4, method="sparse").first(4)
     np.testing.assert_allclose(sparse.eigenvalues, dense.eigenvalues, rtol=1e-9)
     assert dense.internal_eigenvalues.size > 100 and sparse.internal_eigenvalues.size > 0
+
+
+def test_a_structural_mode_hybridised_with_an_internal_one_is_kept_on_both_routes():
+    # Review finding: a zeta = 0.1 term at 480 Hz splits the third bending mode into two
+    # modes with physical energy shares of about 0.48 and 0.50; a 50% rule dropped both.
+    cfg = _with_patch(terms=[(6.0, 0.1, 3020.0)])
+    modal = acld.reduce_model(cfg)
+    ref = pencil_modes(modal.full, 12)
+    hybrids = ref[(np.abs(ref) / 2 / np.pi > 400) & (np.abs(ref) / 2 / np.pi < 480)]
+    kept = modal.reduced.eigenvalues
+    # Both halves of the pair are retained (they are the 3rd and 4th modes here).
+    near = [np.min(np.abs(kept - z) / abs(z)) for z in hybrids]
+    assert sum(d < 1e-8 for d in near) == 2, (hybrids, kept)
+    # The paper's route now matches modes by eigenvalue and agrees.
+    cond = acld.reduce_model(cfg, method="condensation")
+    np.testing.assert_allclose(cond.reduced.frequencies_hz, modal.reduced.frequencies_hz,
+                               rtol=1e-5)
