@@ -22,6 +22,7 @@ rule to :func:`check_arguments` for a new kind of option.
 from __future__ import annotations
 
 import argparse
+import math
 import inspect
 import os
 import signal
@@ -193,7 +194,7 @@ def _modes(args) -> int:
             "creep_rates": modes.creep_rates,
             # The same records as `reduce --json` and the model files.
             "skipped_internal_modes": [
-                {"frequency_hz": float(abs(z) / (2 * np.pi)),
+                {"frequency_hz": float(abs(z) / (2 * math.pi)),
                  "damping_ratio": float(-z.real / abs(z))} for z in modes.internal_eigenvalues],
             **extra,
         })
@@ -320,7 +321,6 @@ def _bode_figure(red, path, name) -> None:
 def _lqr_arguments(p) -> None:
     from .control import METHODS, lqr
     from .objectives import RELEASE_DISPLACEMENT_M
-    from .truncate import REFERENCE_VOLTAGE_V
 
     _model_arguments(p)
     _modes_argument(p, "retained modes")
@@ -347,7 +347,6 @@ def _lqr(args) -> int:
 
     from . import reduce_model
     from .control import closed_loop_modes, default_method, design_lqr, save_gain
-    from .controllability import require_controllable
     from .objectives import RELEASE_DISPLACEMENT_M
     from .simulate import free_vibration, settling_time, tip_force_for_deflection
 
@@ -356,8 +355,9 @@ def _lqr(args) -> int:
                        max_iterations=args.max_iterations,
                        keep_internal=args.keep_internal_modes, backend=args.backend)
     model = red.reduced
-    require_controllable(model)
+    _require_controllable(model, args)
     q, r = _lq_weights(args, model)
+    m = model.n_voltages
     method = args.method or default_method()
     k, _, e = design_lqr(model, q, r, method=method)
     freq, zeta = closed_loop_modes(e)
@@ -416,6 +416,19 @@ def _lqr(args) -> int:
     if args.output:
         print(f"wrote {args.output}")
     return 0
+
+
+def _require_controllable(model, args) -> None:
+    """Refuse a model whose retained modes the piezo cannot reach; with
+    ``--keep-internal-modes``, accept damped ones (an LQR needs stabilisability only) and
+    say so."""
+    from .controllability import require_controllable
+
+    report = require_controllable(model, stabilisable_ok=args.keep_internal_modes)
+    if report.uncontrollable:
+        print(f"acld: warning: retained mode(s) "
+              f"{', '.join(map(str, report.uncontrollable))} cannot be reached by the piezo "
+              f"voltage (damped: the design goes on)", file=sys.stderr)
 
 
 def _lq_weight_arguments(p) -> None:
@@ -538,14 +551,13 @@ def _lqg(args) -> int:
     from . import reduce_model
     from .closedloop import check_output_feedback
     from .control import closed_loop_modes
-    from .controllability import require_controllable
     from .lqg import SENSOR_NOISE_UNITS, design_lqg, lqg_margins, save_controller
 
     red = reduce_model(config, n_modes=n_modes, method=args.reduction, tol=args.tol,
                        max_iterations=args.max_iterations,
                        keep_internal=args.keep_internal_modes, backend=args.backend)
     model = red.reduced
-    require_controllable(model)
+    _require_controllable(model, args)
     q, r = _lq_weights(args, model)
     ctrl = design_lqg(model, q, r, sensor=args.sensor, sensor_noise=sensor_noise,
                       process_noise=process_noise, method=args.method)
@@ -672,7 +684,6 @@ def _tune_arguments(p) -> None:
 
 def _tune(args) -> int:
     from . import reduce_model
-    from .controllability import require_controllable
     from .objectives import make_problem
     from .tune import (PSOSettings, default_workers, pso, save_weights, tune_casadi,
                        weights_document)
@@ -681,7 +692,7 @@ def _tune(args) -> int:
     model = reduce_model(config, n_modes=args.modes, method=args.reduction, tol=args.tol,
                          max_iterations=args.max_iterations,
                          keep_internal=args.keep_internal_modes, backend=args.backend).reduced
-    require_controllable(model)  # tuning weights on a mode the piezo cannot reach is moot
+    _require_controllable(model, args)  # tuning weights the piezo cannot act on is moot
     problem = make_problem(model, args.objective, bounds=tuple(args.bounds),
                            initial=args.initial)
     settings = PSOSettings(particles=args.particles, iterations=args.iterations)

@@ -80,12 +80,17 @@ def check_controllability(model: ReducedModel) -> ModalControllability:
                                 unobservable)
 
 
-def require_controllable(model: ReducedModel) -> ModalControllability:
+def require_controllable(model: ReducedModel,
+                         stabilisable_ok: bool = False) -> ModalControllability:
     """:func:`check_controllability`, raising if a retained mode is lost.
 
     Parameters
     ----------
     model : ReducedModel
+    stabilisable_ok : bool
+        Accept uncontrollable modes that are damped (an LQR needs only stabilisability),
+        e.g. GHM-internal modes kept on request; an undamped uncontrollable mode is
+        still refused. Unobservable modes are accepted then too.
 
     Raises
     ------
@@ -94,6 +99,9 @@ def require_controllable(model: ReducedModel) -> ModalControllability:
     """
     report = check_controllability(model)
     if report.ok:
+        return report
+    if stabilisable_ok and report.distinct and all(
+            model.damping_ratios[j - 1] > 0 for j in report.uncontrollable):
         return report
     parts = []
     if not report.distinct:

@@ -267,3 +267,47 @@ def test_weights_file_and_q_r_together_are_refused(tmp_path, capsys):
                      str(tmp_path / "c.npz")]):
         assert main(command + ["--weights", str(weights), "--q", "1"]) == 2
         assert "not both" in capsys.readouterr().err
+
+
+INTERNAL_MODE_BEAM = """
+[beam]
+length = 0.2616
+width = 0.0127
+thickness = 0.002286
+youngs_modulus = 7.1e10
+density = 2700.0
+[[patches]]
+start = 0.0654
+length = 0.0654
+[patches.viscoelastic]
+thickness = 0.00025
+density = 1250.0
+g_inf = 5.0e5
+ghm = [ { alpha = 6.0, zeta = 4.0, omega = 1.0e4 }, { alpha = 0.5, zeta = 0.05, omega = 1884.96 } ]
+[patches.piezo]
+thickness = 0.000762
+youngs_modulus = 7.4e10
+density = 7600.0
+d31 = -1.75e-10
+"""
+
+
+def test_internal_modes_in_the_text_and_json_outputs(tmp_path, capsys):
+    # A lightly damped GHM term at 300 Hz: internal modes are skipped and listed; kept on
+    # request, the one the piezo cannot reach is accepted by lqr with a warning (it is
+    # damped: the LQR needs stabilisability only). Reference for the skipped frequencies:
+    # the full model's own internal eigenvalues.
+    import acld
+
+    path = tmp_path / "internal.toml"
+    path.write_text(INTERNAL_MODE_BEAM)
+    assert main(["modes", str(path), "--json"]) == 0
+    skipped = json.loads(capsys.readouterr().out)["skipped_internal_modes"]
+    internal = acld.full_modes(acld.build_model(acld.load_config(path))).internal_eigenvalues
+    assert [round(s["frequency_hz"], 6) for s in skipped] == \
+        [round(abs(z) / 2 / 3.141592653589793, 6) for z in internal]
+    assert main(["lqr", str(path)]) == 0  # the text output
+    assert "voltage patch 0: peak" in capsys.readouterr().out
+    assert main(["lqr", str(path), "--keep-internal-modes", "--json"]) == 0
+    err = capsys.readouterr().err
+    assert "cannot be reached by the piezo voltage (damped" in err

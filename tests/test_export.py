@@ -449,7 +449,7 @@ def test_to_statespace_selects_one_channel_for_scipy_bode(two_patch_model):
 
 
 def test_to_control_names_every_signal(two_patch_model):
-    control = pytest.importorskip("control")
+    pytest.importorskip("control")
     model = two_patch_model
     sys = model.to_control()
     assert list(sys.input_labels) == list(model.input_names)
