@@ -51,11 +51,12 @@ def first_mode_damping(poles: np.ndarray, first: complex) -> float:
     return float(np.min(-near.real / np.abs(near)))
 
 
-def evaluate(config, n_modes: int = 4, robust: bool = False) -> dict:
-    """Design at nominal (``robust``: tuned over the scales), close on the full model at
-    each scale of ``SCALES``."""
+def evaluate(config, n_modes: int = 4, **options) -> dict:
+    """Design with ``design_ppf``'s defaults (or ``options``: ``robust=False`` tunes to
+    the nominal model alone, ``margin``), close on the full model at each scale of
+    ``SCALES``."""
     reduction = acld.reduce_model(config, n_modes, outputs="charge")
-    controller = design_ppf(reduction, robust=robust)
+    controller = design_ppf(reduction, **options)
     out = {"ni_margin": controller.metadata["ni_margin"]}
     for factor in SCALES:
         model = acld.build_model(scale_vem(config, factor))
@@ -70,21 +71,24 @@ def evaluate(config, n_modes: int = 4, robust: bool = False) -> dict:
     return out
 
 
-def ppf_study(n_beams: int = 30, seed: int = 0, robust: bool = False) -> dict:
+def ppf_study(n_beams: int = 30, seed: int = 0, **options) -> dict:
     """The paper's three beams and ``n_beams`` random ones: how many are stable at every
-    scale, how many reach 1.5x the open loop's first-mode damping at nominal (and at each
-    scale, against that scale's own open loop), and the worst ratios."""
+    scale, how many reach 1.5x the open loop's first-mode damping at each scale (against that
+    scale's own open loop) and at all three, and the worst ratios. ``options`` go to
+    ``design_ppf``."""
     rng = np.random.default_rng(seed)
     configs = [acld.paper_config(f"structure{i}") for i in (1, 2, 3)]
     configs += [random_config(rng) for _ in range(n_beams)]
-    stable = 0
+    stable = all_three = 0
     ratios = {f: [] for f in SCALES}
     for config in configs:
-        result = evaluate(config, robust=robust)
+        result = evaluate(config, **options)
         stable += all(result[f]["stable"] for f in SCALES)
         for f in SCALES:
             ratios[f].append(result[f]["closed"] / result[f]["open"])
-    figures = {"ppf_beams": float(len(configs)), "ppf_stable_all_scales": float(stable)}
+        all_three += min(ratios[f][-1] for f in SCALES) >= 1.5
+    figures = {"ppf_beams": float(len(configs)), "ppf_stable_all_scales": float(stable),
+               "ppf_damping_1p5x_at_all_scales": float(all_three)}
     for f in SCALES:
         r = np.array(ratios[f])
         figures[f"ppf_damping_1p5x_at_{f:g}"] = float(np.count_nonzero(r >= 1.5))

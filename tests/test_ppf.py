@@ -14,7 +14,8 @@ import pytest
 
 import acld
 from acld.control.closedloop import check_output_feedback
-from acld.control.ppf import design_ppf, filter_state_space, ni_lambda_max, static_charge_gain
+from acld.control.ppf import (DEFAULT_MARGIN, design_ppf, filter_state_space, ni_lambda_max,
+                              static_charge_gain)
 from acld.errors import ModelError
 from tests.beams import TWO_PATCH_TOML
 
@@ -80,9 +81,10 @@ CASES = {"structure1": lambda: acld.paper_config("structure1"),
 
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_ppf_loop_closed_here_is_stable_and_damps_the_first_mode(name):
-    """Designed at nominal; closed by hand on the full GHM model at 0.5x, 1x and 2x every
-    g_inf: stable each time (the NI theorem: G(0) K(0) stays below 1); at nominal the
-    first-mode damping at least 1.5x the open loop's (issue 14's target)."""
+    """The default design (tuned for the worst of 0.5x, 1x and 2x g_inf); closed by hand on
+    the full GHM model at each: stable each time (the NI theorem: G(0) K(0) stays below
+    1), and the first-mode damping at least 1.5x that model's own open loop's (issue 14's
+    target, here at every modulus)."""
     config = CASES[name]()
     reduction = acld.reduce_model(config, 4, outputs="charge")
     ctrl = design_ppf(reduction)
@@ -91,8 +93,9 @@ def test_ppf_loop_closed_here_is_stable_and_damps_the_first_mode(name):
     meta = ctrl.metadata
     assert meta["law"] == "ppf" and meta["target_modes"] == [1]
     # The stated margin holds on the worst of 0.5x, 1x and 2x g_inf, exactly there.
-    assert min(meta["ni_margin_at_vem_scales"].values()) == pytest.approx(0.5, abs=1e-9)
-    assert meta["ni_margin"] >= 0.5 - 1e-9
+    assert min(meta["ni_margin_at_vem_scales"].values()) == pytest.approx(DEFAULT_MARGIN,
+                                                                        abs=1e-9)
+    assert meta["ni_margin"] >= DEFAULT_MARGIN - 1e-9
     for factor in (1.0, 0.5, 2.0):
         model = acld.build_model(_scaled(config, factor))
         g0 = static_charge_gain(model)
@@ -105,8 +108,7 @@ def test_ppf_loop_closed_here_is_stable_and_damps_the_first_mode(name):
         poles = np.linalg.eigvals(_closed_loop_by_hand(model, ctrl))
         # Undamped axial modes of bare spans sit on the axis to rounding (1e-10 |lambda|).
         assert np.max(poles.real / np.abs(poles)) < 1e-10, factor
-        if factor == 1.0:
-            assert _first_mode(poles, first) >= 1.5 * (-first.real / abs(first))
+        assert _first_mode(poles, first) >= 1.5 * (-first.real / abs(first)), factor
 
 
 def test_ppf_agrees_with_the_library_check_and_targets_two_modes():
@@ -144,21 +146,28 @@ def test_ppf_reads_only_the_patches_own_charge():
         design_ppf(charged, sensors=("tip_velocity",))
 
 
-def test_robust_tuning_keeps_the_worst_scale_damped():
-    """robust=True tunes for the worst of 0.5x, 1x, 2x g_inf: on structure 1, closed by
-    hand on the 2x model, the first mode gains damping over that model's open loop."""
+def test_nominal_tuning_is_sharper_and_detunes_at_2x():
+    """robust=False tunes the filter to the nominal model alone: on structure 1 it damps
+    the nominal first mode more than the default (tuned for the worst scale) and the 2x
+    model's less, both closed by hand (the trade the default makes)."""
     config = acld.paper_config("structure1")
     reduction = acld.reduce_model(config, 2, outputs="charge")
-    ctrl = design_ppf(reduction, robust=True)
-    assert ctrl.metadata["tuned_over_vem_scales"] is True
-    model = acld.build_model(_scaled(config, 2.0))
-    loop = _closed_loop_by_hand(model, ctrl)
-    open_poles = np.linalg.eigvals(loop[:2 * model.n_total, :2 * model.n_total])
-    upper = open_poles[open_poles.imag > 0]
-    first = upper[np.argmin(np.abs(upper))]
-    poles = np.linalg.eigvals(loop)
-    assert np.max(poles.real / np.abs(poles)) < 1e-10
-    assert _first_mode(poles, first) > 1.1 * (-first.real / abs(first))
+    sharp, default = design_ppf(reduction, robust=False), design_ppf(reduction)
+    assert sharp.metadata["tuned_over_vem_scales"] is False
+    assert default.metadata["tuned_over_vem_scales"] is True
+    ratios = {}
+    for factor in (1.0, 2.0):
+        model = acld.build_model(_scaled(config, factor))
+        for name, ctrl in (("sharp", sharp), ("default", default)):
+            loop = _closed_loop_by_hand(model, ctrl)
+            open_poles = np.linalg.eigvals(loop[:2 * model.n_total, :2 * model.n_total])
+            upper = open_poles[open_poles.imag > 0]
+            first = upper[np.argmin(np.abs(upper))]
+            poles = np.linalg.eigvals(loop)
+            assert np.max(poles.real / np.abs(poles)) < 1e-10
+            ratios[name, factor] = _first_mode(poles, first) / (-first.real / abs(first))
+    assert ratios["sharp", 1.0] > ratios["default", 1.0]
+    assert ratios["sharp", 2.0] < ratios["default", 2.0]
 
 
 def test_a_passive_patch_has_no_charge_and_ppf_uses_the_active_one():

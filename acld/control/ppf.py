@@ -25,23 +25,12 @@ Design rule (``design_ppf``):
    weighted by its own static charge per volt), scaled so that ``lambda_max(G(0) K(0)) =
    1 - margin`` on the worst of the nominal model and its copies with every ``g_inf``
    scaled by ``vem_scales`` (default 0.5 and 2: a softer VEM frees the piezo and raises
-   ``G(0)``). Patch ``p``'s ``k_p`` is split equally between the targeted modes.
-2. Filters. Near target mode ``k`` the plant is the reduced model's pair of that mode
-   plus the rest of the full model's charge response at ``|lambda_k|``, ``R_k =
-   G(i |lambda_k|) - G_k(i |lambda_k|)`` (one sparse complex solve; it is lossy, as the
-   VEM shears when the piezo stretches). Its real part closes a nearly static positive
-   loop around each filter that lowers the filter's frequency by ``sqrt(1 - k_p Re
-   R_k,pp)``. So the filter of mode ``k`` sits at ``w_k = rho_k |lambda_k| / sqrt(1 - k_p
-   Re R_k,pp)`` with damping ``z_k = s_k sqrt(c_k)``. Here ``c_k`` is mode ``k``'s
-   coupling: its share of ``G_pp(0)`` times ``k_p``, the largest over the patches.
-   ``rho_k`` and ``s_k`` maximise mode ``k``'s gain in damping, the ratio of the
-   closed-loop damping (the least damped pole within 30% of ``|lambda_k|``: the mode and
-   its filters) to the open loop's, on its local plant with every filter in the loop. The search: a grid over
-   ``rho in 1 +- 0.3`` and ``1 +- 3 sqrt(c_k)`` and ``s in [0.1, 10]`` (log), a finer
-   grid around the best point, then a Nelder-Mead polish within ``rho in [0.5, 2]`` and
-   ``s in [0.1, 10]`` (a filter with no damping would not be strictly NI), mode by mode.
-   With several targets a second sweep (fine grid and polish) settles the filters'
-   interaction.
+   ``G(0)``). Patch ``p``'s ``k_p`` is split equally between the targeted modes. The
+   default margin 0.2 leaves ``G(0)`` 25% to err beyond the VEM's range before the static
+   loop diverges; 0.5 (the earlier default) lost 1.5x damping at 0.5x or 2x ``g_inf`` on
+   4 more of 33 beams (``bench.ppf``).
+2. Filters (:mod:`acld.control.ppf_tuning`): one per patch and target mode, placed and
+   damped to maximise the worst gain in damping over the nominal and scaled models.
 
 Units: the controller reads the charges in C and writes the voltages in V. Its state is
 each filter's voltage and rate over ``w_k`` (V, V), so ``A`` holds ``+-w_k`` and the
@@ -55,18 +44,15 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sps
 import scipy.sparse.linalg as spla
-from scipy.optimize import minimize
 
 from acld.checks import integer, number
 from acld.errors import ModelError, NumericalError
 
 LAW = "ppf"
 #: Default NI margin kept: ``lambda_max(G(0) K(0)) = 1 - DEFAULT_MARGIN``.
-DEFAULT_MARGIN = 0.5
+DEFAULT_MARGIN = 0.2
 #: Factors on every ``g_inf`` at which the NI margin is kept too (about 10 degC of a VEM).
 DEFAULT_VEM_SCALES = (0.5, 2.0)
-#: A closed-loop pole counts toward mode ``k`` within this relative distance of ``|lambda_k|``.
-BAND = 0.3
 
 
 @dataclass(frozen=True)
@@ -193,7 +179,8 @@ def ni_lambda_max(static_plant, static_controller) -> float:
 
 
 def scale_vem(config, factor: float):
-    """``config`` with every patch's ``g_inf`` times ``factor``.
+    """``config`` with every patch's ``g_inf`` times ``factor``
+    (:func:`acld.control.verify.scaled_config`).
 
     Parameters
     ----------
@@ -201,12 +188,9 @@ def scale_vem(config, factor: float):
     factor : float
         Positive.
     """
-    import dataclasses
+    from acld.control.verify import scaled_config
 
-    factor = number("vem_scales", factor, positive=True)
-    patches = tuple(dataclasses.replace(p, viscoelastic=dataclasses.replace(
-        p.viscoelastic, g_inf=p.viscoelastic.g_inf * factor)) for p in config.patches)
-    return dataclasses.replace(config, patches=patches)
+    return scaled_config(config, factor)
 
 
 def _scaled_models(full, vem_scales) -> dict:
@@ -294,7 +278,7 @@ def filter_state_space(freqs, zetas, gains):
 
 def design_ppf(reduction, target_modes=(1,), margin: float = DEFAULT_MARGIN,
                sensors=None, vem_scales=DEFAULT_VEM_SCALES,
-               robust: bool = False) -> PPFController:
+               robust: bool = True) -> PPFController:
     """Positive position feedback from each patch's charge to its own voltage.
 
     Parameters
@@ -307,8 +291,8 @@ def design_ppf(reduction, target_modes=(1,), margin: float = DEFAULT_MARGIN,
         Modes to damp, numbered from 1 among the reduced model's modes (default the
         first).
     margin : float
-        NI margin kept, ``1 - lambda_max(G(0) K(0))``, in ``(0, 1)``; 0.5 means half the
-        gain at which the loop diverges statically.
+        NI margin kept, ``1 - lambda_max(G(0) K(0))``, in ``(0, 1)``; 0.2 means the loop
+        diverges statically at 1.25 times the gain.
     sensors : sequence of str, optional
         Only each patch's own charge is allowed: ``None``, ``("charge",)`` or
         ``("charge_1", ..., "charge_P")`` (the law is decentralised and collocated).
@@ -318,16 +302,18 @@ def design_ppf(reduction, target_modes=(1,), margin: float = DEFAULT_MARGIN,
         ``()``: nominal only.
     robust : bool
         Tune the filters for the worst gain in damping over the nominal model and the
-        ``vem_scales`` copies (each copy's target modes computed: slower), instead of
-        the nominal model alone.
+        ``vem_scales`` copies (each copy's target modes computed by the sparse route:
+        about 0.05 s each at 100 elements); ``False``: the nominal model alone (sharper,
+        and detuned when the modulus moves).
 
     Returns
     -------
     PPFController
         ``xc' = A xc + B y``, ``v = C xc + D y`` (``y`` in C, ``v`` in V); its metadata
-        holds the law, filters, ``G(0)`` and the NI margin. Stable on the full GHM model
-        by the NI theorem (module docstring); ``acld.control.closedloop.
-        check_output_feedback(reduction, controller)`` confirms it from the poles.
+        holds the law, filters, ``G(0)`` and the NI margin at every scale. Stable on the
+        full GHM model by the NI theorem (module docstring);
+        ``acld.control.closedloop.check_output_feedback(reduction, controller)`` confirms
+        it from the poles.
 
     Raises
     ------
@@ -336,7 +322,22 @@ def design_ppf(reduction, target_modes=(1,), margin: float = DEFAULT_MARGIN,
     NumericalError
         If ``G(0)`` is not positive definite (no NI margin can be kept).
     """
+    from acld.control.ppf_tuning import tune_filters
+
     reduced = reduction.reduced
+    margin, targets = _check_request(reduced, target_modes, margin, sensors)
+    models = _scaled_models(reduction.full, vem_scales)
+    statics = {f: _static_gain(f, m) for f, m in models.items()}
+    k0 = _ni_gains(statics, margin)
+    gains = np.repeat(k0[:, None] / len(targets), len(targets), axis=1)
+    freqs, zetas, ctrl, predicted = tune_filters(reduced, models, targets, k0, gains,
+                                                 robust=robust and len(models) > 1)
+    return _controller(reduction, ctrl, targets, freqs, zetas, gains, statics, margin,
+                       predicted, robust and len(models) > 1)
+
+
+def _check_request(reduced, target_modes, margin, sensors):
+    """``(margin, 0-based targets)``, checked; the model must carry every charge."""
     margin = number("margin", margin, minimum=0.0)
     if not 0.0 < margin < 1.0:
         raise ModelError(f"margin: must lie in (0, 1) (got {margin:g})")
@@ -344,88 +345,16 @@ def design_ppf(reduction, target_modes=(1,), margin: float = DEFAULT_MARGIN,
         raise ModelError("ppf: the beam has no patch")
     targets = _targets(target_modes, reduced.n_modes)
     _check_sensors(sensors, _charge_names(reduced))
-    rows = _charge_rows(reduced)
-    models = _scaled_models(reduction.full, vem_scales)
-    statics = {f: _static_gain(f, m) for f, m in models.items()}
-    g0 = statics[1.0]
-    b_v = reduced.b[:, reduced.voltage_columns]
-    c_q = reduced.c[rows]
-    # The margin holds at the worst modulus: a softer VEM frees the piezo, G(0) grows.
-    weights = 1.0 / np.diag(g0)
-    k0 = weights * (1.0 - margin) / max(ni_lambda_max(g, np.diag(weights))
-                                        for g in statics.values())
-    gains = np.repeat(k0[:, None] / len(targets), len(targets), axis=1)
-    lam = reduced.eigenvalues[targets]
-    # Near target k the plant is its own modal pair plus everything else, taken from the
-    # full model at |lambda_k| (one sparse solve): lossy, as the VEM shears when the
-    # piezo stretches, which a static residual would miss.
-    nominal = _local_plants(reduction.full, reduced, targets)
-    sets = [nominal] + ([_local_plants(m, None, targets) for f, m in models.items()
-                         if f != 1.0] if robust else [])
-    coupling = _coupling(reduced, c_q, b_v, targets, k0)
-    shift = np.array([1.0 / np.sqrt(max(1.0 - float(np.max(k0 * np.diag(p[3]).real)), 1e-6))
-                      for p in nominal[0]])
-
-    def ctrl_of(rho, s):
-        return filter_state_space(rho * np.abs(lam) * shift, s * np.sqrt(coupling), gains)
-
-    def gain_of(j):  # mode j's gain in damping (its own filters mostly set it)
-        def gain(rho, s):
-            ctrl = ctrl_of(rho, s)
-            return min(_local_damping(plants[j], ctrl, mus[j]) / max(opens[j], 1e-12)
-                       for plants, mus, opens in sets)
-        return gain
-
-    rho, s = np.ones(len(targets)), np.ones(len(targets))
-    # Filters of other modes interact through the residual: a second sweep settles them.
-    for sweep in range(1 if len(targets) == 1 else 2):
-        for j in range(len(targets)):
-            rho[j], s[j] = _search(gain_of(j), rho, s, j, np.sqrt(coupling[j]),
-                                   coarse=sweep == 0)
-    freqs, zetas = rho * np.abs(lam) * shift, s * np.sqrt(coupling)
-    ctrl = ctrl_of(rho, s)
-    predicted = [_local_damping(p, ctrl, mu) for p, mu in zip(nominal[0], lam)]
-    return _controller(reduction, ctrl, targets, freqs, zetas, gains, statics, margin,
-                       predicted, robust)
+    _charge_rows(reduced)
+    return margin, targets
 
 
-def _local_plants(full, reduced, targets):
-    """``(plants, eigenvalues, open-loop damping)`` of the targets; ``reduced=None``:
-    from this (VEM-scaled) full model's own modes (its modes in the same order)."""
-    if reduced is None:
-        from acld.pipeline import model_modes
-        from acld.reduce.truncate import truncate_modes
-
-        n = int(max(targets)) + 1
-        reduced = truncate_modes(full, model_modes(full, n), n, outputs="charge")
-    rows = _charge_rows(reduced)
-    b_v, c_q = reduced.b[:, reduced.voltage_columns], reduced.c[rows]
-    lam = reduced.eigenvalues[targets]
-    return ([_local_plant(full, reduced, c_q, b_v, k) for k in targets], lam,
-            -lam.real / np.abs(lam))
-
-
-def _local_plant(full, reduced, c_q, b_v, k: int):
-    """``(A_k, B_k, C_k, R_k)``: mode ``k``'s pair of the reduced model and the rest of
-    the full model's charge response at ``|lambda_k|`` (complex, valid near it)."""
-    sl = slice(2 * k, 2 * k + 2)
-    a, b, c = reduced.a[sl, sl], b_v[sl], c_q[:, sl]
-    w = abs(reduced.eigenvalues[k])
-    own = c @ np.linalg.solve(1j * w * np.eye(2) - a, b)
-    return a, b, c, charge_response(full, w) - own
-
-
-def _local_damping(plant, ctrl, mu) -> float:
-    """Smallest damping ratio of the poles near ``mu`` (``Im > 0``) of the positive loop
-    of a local plant (:func:`_local_plant`) and the filters."""
-    a, b, c, residual = plant
-    ac, bc, cc, _ = ctrl
-    loop = np.block([[a, b @ cc], [bc @ c, ac + bc @ residual @ cc]])
-    lam = np.linalg.eigvals(loop)
-    near = lam[(lam.imag > 0) & (np.abs(np.abs(lam) - abs(mu)) <= BAND * abs(mu))]
-    if near.size == 0:
-        return -np.inf
-    return float(np.min(-near.real / np.abs(near)))
+def _ni_gains(statics: dict, margin: float) -> np.ndarray:
+    """Each patch's ``k_p`` (V/C): ``1 / G_pp(0)`` scaled so that ``lambda_max(G(0) K(0))
+    = 1 - margin`` on the worst model (a softer VEM frees the piezo, ``G(0)`` grows)."""
+    weights = 1.0 / np.diag(statics[1.0])
+    return weights * (1.0 - margin) / max(ni_lambda_max(g, np.diag(weights))
+                                          for g in statics.values())
 
 
 def _targets(target_modes, n_modes: int) -> np.ndarray:
@@ -437,56 +366,6 @@ def _targets(target_modes, n_modes: int) -> np.ndarray:
     return np.array(sorted(modes)) - 1
 
 
-def _coupling(reduced, c_q, b_v, targets, k0) -> np.ndarray:
-    """Per target mode, ``max_p k_p G_k,pp(0)``: the mode's static charge share times the
-    gain (the dimensionless coupling that sets the achievable damping)."""
-    out = []
-    for k in targets:
-        sl = slice(2 * k, 2 * k + 2)
-        share = -c_q[:, sl] @ np.linalg.solve(reduced.a[sl, sl], b_v[sl])
-        out.append(max(float(np.max(np.abs(np.diag(share)) * k0)), 1e-12))
-    return np.array(out)
-
-
-def _search(objective, rho, s, j, width, coarse=True):
-    """Mode ``j``'s ``(rho, s)``: a grid over ``rho`` in ``1 +- 0.3`` and ``1 +- 3 width``
-    and ``s`` in ``[0.1, 10]`` (log), a finer grid around the best point, then a
-    Nelder-Mead polish within the bounds."""
-    best = (objective(rho, s), rho[j], s[j])
-    step_r, ratio = max(0.05, 0.75 * width), 10 ** 0.25
-    if coarse:
-        r_grid = np.unique(np.concatenate([1.0 + np.linspace(-0.3, 0.3, 13),
-                                           1.0 + 3.0 * width * np.linspace(-1, 1, 9)]))
-        best = _grid_best(objective, rho, s, j, r_grid, np.logspace(-1, 1, 9), best)
-    step_r, ratio = step_r / 4, ratio ** 0.25
-    best = _grid_best(objective, rho, s, j, best[1] + step_r * np.linspace(-4, 4, 9),
-                      best[2] * ratio ** np.linspace(-4, 4, 9), best)
-
-    def negative(v):
-        trial_r, trial_s = rho.copy(), s.copy()
-        trial_r[j], trial_s[j] = v[0], np.exp(v[1])
-        return -objective(trial_r, trial_s)
-
-    # The optimum balances the two hybrid poles (a ridge): polish it off the grid.
-    # s stays in [0.1, 10]: an undamped filter is not strictly NI, and fragile.
-    polished = minimize(negative, [best[1], np.log(best[2])], method="Nelder-Mead",
-                        bounds=[(0.5, 2.0), (np.log(0.1), np.log(10.0))],
-                        options={"xatol": 1e-6, "fatol": 1e-9, "maxfev": 200})
-    if -polished.fun > best[0]:
-        return float(polished.x[0]), float(np.exp(polished.x[1]))
-    return best[1], best[2]
-
-
-def _grid_best(objective, rho, s, j, r_grid, s_grid, best):
-    """The best of ``best`` and the grid points (``rho`` in [0.5, 2], ``s`` in [0.1, 10])."""
-    for r in np.clip(r_grid, 0.5, 2.0):
-        for z in np.clip(s_grid, 0.1, 10.0):
-            trial_r, trial_s = rho.copy(), s.copy()
-            trial_r[j], trial_s[j] = r, z
-            value = objective(trial_r, trial_s)
-            if value > best[0]:
-                best = (value, r, z)
-    return best
 
 
 def _controller(reduction, ctrl, targets, freqs, zetas, gains, statics, margin, damping,
