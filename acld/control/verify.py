@@ -23,6 +23,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from acld.control.closedloop import FullLoopCheck, check_output_feedback
+# The responses moved to acld.control.response; re-exported for this module's callers.
+from acld.control.response import (PencilSolver, controller_response,  # noqa: F401
+                                   plant_frequency_response)
 from acld.errors import ModelError
 
 #: Default ``g_inf`` factors of the robustness check (``acld control --vem-scale``).
@@ -178,81 +181,6 @@ def disk_margins_from_response(loop, omega) -> DiskMargins:
                        frequency_rad_s=float(omega[i]), n_loops=m, points=int(omega.size))
 
 
-def plant_frequency_response(full, plant, rows, omega) -> np.ndarray:
-    """Voltage-to-sensor response of the full GHM model, sparse (one LU per frequency).
-
-    ``y = C_v X' + C_x X`` with ``C = [C_v, C_x]`` the rows of the first-order model's
-    output matrix (state ``[X'; X]``) and ``(K - w^2 M + i w D) X = F_c v``.
-
-    Parameters
-    ----------
-    full : acld.model.ghm.GHMModel
-    plant : acld.reduce.models.StateSpaceModel
-        Its first-order model (gives the output rows); one in flexible coordinates (a
-        model with rigid-body modes) is evaluated densely instead.
-    rows : sequence of int
-        Output rows (sensors).
-    omega : array_like
-        Frequencies (rad/s).
-
-    Returns
-    -------
-    numpy.ndarray of complex, shape (n_w, len(rows), n_voltages)
-    """
-    import scipy.sparse as sps
-    import scipy.sparse.linalg as spla
-
-    n = full.n_total
-    if plant.n_states != 2 * n:  # flexible coordinates (rigid-body modes): dense route
-        from acld.reduce.statespace import frequency_response
-
-        vc = plant.voltage_columns
-        return frequency_response(plant.a, plant.b[:, vc], np.asarray(plant.c)[list(rows)],
-                                  np.asarray(plant.d)[list(rows)][:, vc],
-                                  np.asarray(omega, dtype=float) / (2 * np.pi))
-    c = np.asarray(plant.c)[list(rows)]
-    c_v, c_x = c[:, :n], c[:, n:]
-    d = np.asarray(plant.d)[list(rows)][:, plant.voltage_columns]
-    f = full.piezo_force.astype(complex)
-    out = np.empty((len(omega), len(rows), f.shape[1]), dtype=complex)
-    # One sparsity pattern for K, M and D, so that each frequency's pencil is a sum of
-    # three data vectors (building it by sparse arithmetic cost more than its LU).
-    coo = [sps.coo_matrix(x) for x in (full.stiffness, full.mass, full.damping)]
-    rows_, cols_ = (np.concatenate([getattr(x, a) for x in coo]) for a in ("row", "col"))
-    parts = []
-    for i in range(3):
-        data = np.concatenate([x.data if j == i else np.zeros(x.nnz) for j, x in enumerate(coo)])
-        y = sps.csc_matrix((data, (rows_, cols_)), shape=coo[i].shape)  # keeps the zeros
-        y.sum_duplicates()
-        parts.append(y)
-    k, m_, dmp = parts
-    for i, w in enumerate(np.asarray(omega, dtype=float)):
-        data = k.data - (w * w) * m_.data + (1j * w) * dmp.data
-        pencil = sps.csc_matrix((data, k.indices, k.indptr), shape=k.shape)
-        x = spla.splu(pencil, permc_spec="MMD_AT_PLUS_A").solve(f)
-        out[i] = (1j * w * c_v + c_x) @ x + d
-    return out
-
-
-def controller_response(controller, omega) -> np.ndarray:
-    """``K(i w) = C (i w I - A)^-1 B + D`` of a controller, shape ``(n_w, m, p)``.
-
-    Parameters
-    ----------
-    controller : object with ``a, b, c, d``
-    omega : array_like
-        rad/s.
-
-    Returns
-    -------
-    numpy.ndarray of complex
-    """
-    from acld.reduce.statespace import frequency_response
-
-    return frequency_response(controller.a, controller.b, controller.c, controller.d,
-                              np.asarray(omega, dtype=float) / (2 * np.pi))
-
-
 def disk_margin_grid(reduced, poles) -> np.ndarray:
     """Frequencies (rad/s) of :func:`input_disk_margins`: a log grid from 1/100 of the
     lowest to :data:`DISK_MARGIN_SPAN` times the highest retained ``|lambda|``, plus 9
@@ -323,10 +251,11 @@ def input_disk_margins(full, plant, controller, reduced, poles) -> DiskMargins:
     from scipy.optimize import minimize_scalar
 
     rows = [plant.output_row(s) for s in controller_sensors(controller)]
+    solver = PencilSolver(full.stiffness, full.mass, full.damping)  # once for every w
 
     def loop_at(w):
         w = np.atleast_1d(w)
-        g = plant_frequency_response(full, plant, rows, w)
+        g = plant_frequency_response(full, plant, rows, w, solver=solver)
         return -np.einsum("wij,wjk->wik", controller_response(controller, w), g)
 
     omega = disk_margin_grid(reduced, poles)
