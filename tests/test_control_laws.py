@@ -187,7 +187,13 @@ def test_vem_scale_refusal_names_the_scale(tmp_path, capsys):
     (["--vem-scale", "0,2"], "--vem-scale: must be positive"),
     (["--rolloff", "fast"], "--rolloff: must be a number"),
     (["--residual-modes", "-1"], "--residual-modes: must be >= 0"),
-    (["--law", "lqg", "--sensor", "tip_velocity,tip_displacement"], "reads one sensor"),
+    (["--law", "lqg", "--sensor", "tip_velocity,tip_displacement", "--sensor-noise", "1e-6"],
+     "--sensor-noise: one value is for one sensor"),
+    (["--law", "lqg", "--sensor", "strain@0.3"],
+     "--sensor: 'strain@0.3': X must lie on the beam, 0 <= X <= 0.2616 m"),
+    (["--law", "lqg", "--sensor", "pressure@0.1"], "--sensor: 'pressure@0.1' is not an output"),
+    (["--law", "lqg", "--sensor", "velocity@x"], "--sensor: 'velocity@x': the position"),
+    (["--law", "lqg", "--sensor", "charge,charge_1"], "--sensor: 'charge_1' is listed twice"),
 ])
 def test_control_bad_arguments(capsys, tmp_path, argv, message):
     out = tmp_path / "c.npz"

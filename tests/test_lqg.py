@@ -198,7 +198,7 @@ def test_controller_file_round_trip_and_validation(s1, tmp_path):
 
 
 def test_design_lqg_rejects_bad_arguments(s1):
-    with pytest.raises(acld.ModelError, match="sensor: unknown 'strain'"):
+    with pytest.raises(acld.ModelError, match="sensor: 'strain' is not an output"):
         design_lqg(s1, np.ones(8), 0.01, sensor="strain", rolloff=None)
     with pytest.raises(acld.ModelError, match="process_noise: must be positive"):
         design_lqg(s1, np.ones(8), 0.01, process_noise=0.0, rolloff=None)

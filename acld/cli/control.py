@@ -47,8 +47,10 @@ def law_arguments(p, sensor_choices=None) -> None:
                        help="the measured output (m or m/s)")
     else:
         p.add_argument("--sensor", default=None,
-                       help="measured outputs, comma-separated (tip_displacement in m, "
-                            "tip_velocity in m/s; default: the law's)")
+                       help="measured outputs, comma-separated: tip_displacement (m), "
+                            "tip_velocity (m/s), displacement@X (m), velocity@X (m/s), "
+                            "strain@X (m/m), X in m from the root, charge or charge_K (C) "
+                            "(default: the law's; ppf reads charge, hinf the tip outputs)")
     p.add_argument("--sensor-noise", type=float, default=None,
                    help="lqg: sensor noise, two-sided spectral density in m/sqrt(Hz) or "
                         "(m/s)/sqrt(Hz) (default %s)" % ", ".join(
@@ -201,12 +203,14 @@ def run_law(args, law_name: str) -> int:
     law = LAWS[law_name]
     if law_name != "lqg":
         options["residual_modes"] = 0
-    sensors = (tuple(s.strip() for s in args.sensor.split(",")) if args.sensor
-               else law.default_sensors)
+    sensors = _sensors(args.sensor, config, options) if args.sensor else law.default_sensors
+    outputs = list(sensors)
+    if law_name == "lqg":  # a non-tip sensor's default noise is scaled from a tip output's
+        outputs += [t for t in ("tip_displacement", "tip_velocity") if t not in sensors]
     red = reduce_model(config, n_modes=n_modes + law.extra_modes(options),
                        method=args.reduction, tol=args.tol, max_iterations=args.max_iterations,
                        keep_internal=args.keep_internal_modes, backend=args.backend,
-                       outputs=",".join(sensors))
+                       outputs=",".join(outputs))
     model = red.reduced
     require_controllable(model, args)
     if law_name == "lqg":
@@ -227,6 +231,34 @@ def run_law(args, law_name: str) -> int:
         return 0
     _print_text(name, result, verification, ctrl, model, n_modes)
     return 0
+
+
+def _sensors(text: str, config, options) -> tuple:
+    """``--sensor``'s items (:mod:`acld.reduce.outputs`), checked against the beam before
+    any work: a known kind, a position on the beam, no item twice; ``--sensor-noise``
+    only with one sensor."""
+    from acld.control.lqg_sensors import sensor_list
+    from acld.errors import ModelError
+
+    try:
+        sensors = sensor_list(text)
+    except ModelError as exc:
+        raise ModelError(f"--sensor: {str(exc).removeprefix('sensor: ')}") from None
+    twice = [s for s in sensors if s.startswith("charge_")] if "charge" in sensors else []
+    if twice:
+        raise ModelError(f"--sensor: {twice[0]!r} is listed twice (charge reads every "
+                         f"patch's)")
+    length = config.beam.length
+    for s in sensors:
+        kind, at, where = s.partition("@")
+        if at and not 0.0 <= float(where) <= length:
+            raise ModelError(f"--sensor: {s!r}: X must lie on the beam, 0 <= X <= "
+                             f"{length:g} m (got {float(where):g})")
+    if options.get("sensor_noise") is not None and len(sensors) > 1:
+        raise ModelError(f"--sensor-noise: one value is for one sensor; with "
+                         f"{len(sensors)} ({', '.join(sensors)}) each takes its default "
+                         f"(the tip sensor's first-mode signal-to-noise ratio)")
+    return sensors
 
 
 class _Regulated:
@@ -296,8 +328,10 @@ def _print_text(name, result, verification, ctrl, model, n_modes) -> None:
             f"controller states")
     if result["law"] == "lqg":
         r = result["r"]
+        noise = np.atleast_1d(ctrl.sensor_noise)
         print(f"  R = diag({', '.join(f'{v:g}' for v in r)}), sensor noise "
-              f"{ctrl.sensor_noise:g}, process noise {ctrl.process_noise:g} N/sqrt(Hz), "
+              f"{', '.join(f'{v:g}' for v in noise)}, process noise "
+              f"{ctrl.process_noise:g} N/sqrt(Hz), "
               f"roll-off " + ("none" if ctrl.rolloff_rad_s is None
                               else f"{ctrl.rolloff_rad_s:.4g} rad/s"))
     details = result["details"] or {}

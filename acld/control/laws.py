@@ -82,11 +82,8 @@ class Law:
 def _lqg(reduction, sensors, options):
     from acld.control.lqg import DEFAULT_PROCESS_NOISE, ROLLOFF_FACTOR, design_lqg
 
-    if len(sensors) != 1:
-        raise ModelError(f"--sensor: the lqg law reads one sensor, got {len(sensors)} "
-                         f"({', '.join(sensors)})")
     regulated = reduction.reduced.n_modes - options.get("residual_modes", 0)
-    return design_lqg(reduction.reduced, options["q"], options["r"], sensor=sensors[0],
+    return design_lqg(reduction.reduced, options["q"], options["r"], sensor=sensors,
                       sensor_noise=options.get("sensor_noise"),
                       process_noise=options.get("process_noise", DEFAULT_PROCESS_NOISE),
                       method=options.get("method", "scipy"),
@@ -157,8 +154,9 @@ def _units(controller) -> tuple:
 def save_controller(controller, path):
     """Write any law's controller to ``path`` (``.npz``) atomically.
 
-    An LQG controller keeps its own format (:func:`acld.io.controller.save_controller`);
-    the others are :data:`FORMAT`: arrays ``A, B, C, D`` and ``metadata`` (JSON: the
+    An LQG controller of one tip sensor keeps its own format
+    (:func:`acld.io.controller.save_controller`, what ``acld lqg`` reads back); the
+    others, an LQG of any other sensors included, are :data:`FORMAT`: arrays ``A, B, C, D`` and ``metadata`` (JSON: the
     law, the equations, sensors, input and output names and units, state names, the
     law's figures and the reduced model's metadata).
 
@@ -173,7 +171,9 @@ def save_controller(controller, path):
     """
     from acld.io.files import check_output_path, dumps_json, write_atomic
 
-    if controller.law == "lqg":
+    from acld.control.lqg import SENSORS
+
+    if controller.law == "lqg" and controller.sensor in SENSORS:
         from acld.io.controller import save_controller as save_lqg
 
         return save_lqg(controller, path)

@@ -1,13 +1,15 @@
 """Stage: control from a sensor. LQG = Kalman filter on the reduced model + the LQR gain.
 
 The reduced model (``acld.reduce.models.ReducedModel``, scaled modal states ``x``) with the
-disturbance force ``w`` (N, the model's disturbance input) as process noise and one
-measured tip output ``y`` (m or m/s) with additive sensor noise ``n``::
+disturbance force ``w`` (N, the model's disturbance input) as process noise and measured
+outputs ``y`` (any of :mod:`acld.reduce.outputs`, one or several: the tip displacement in
+m or velocity in m/s, a displacement, velocity or strain anywhere, a patch's charge; their
+defaults noises in :mod:`acld.control.lqg_sensors`) with additive sensor noise ``n``::
 
     x' = A x + B_v v + G w,        y = C_s x + D_sv v + n
 
 ``w`` and ``n`` are independent white noises of intensities ``W = process_noise**2`` and
-``V = sensor_noise**2``: ``E[w(t) w(t + tau)] = W delta(tau)``. So ``process_noise`` is in
+``V = diag(sensor_noise**2)`` (one per sensor): ``E[w(t) w(t + tau)] = W delta(tau)``. So ``process_noise`` is in
 N/sqrt(Hz) and ``sensor_noise`` in m/sqrt(Hz) (displacement) or (m/s)/sqrt(Hz) (velocity),
 both as two-sided spectral densities; a sensor sampled every ``dt`` seconds with
 standard deviation ``sigma`` has ``V = sigma**2 dt``. Only the ratio of the two matters to
@@ -173,18 +175,21 @@ class LQGController:
     Attributes
     ----------
     a, b, c, d : numpy.ndarray
-        ``(n, n)``, ``(n, 1)``, ``(n_voltages, n)``, ``(n_voltages, 1)``. Input ``y``: the
-        sensor's output in SI units (m or m/s); output: the patch voltages (V); state: the
-        estimated reduced states (the reduced model's scaled units).
+        ``(n, n)``, ``(n, p)``, ``(n_voltages, n)``, ``(n_voltages, p)``. Input ``y``: the
+        ``p`` sensors' outputs in SI units (m, m/s, m/m, C); output: the patch voltages
+        (V); state: the estimated reduced states (the reduced model's scaled units).
     sensor : str
-        ``"tip_displacement"`` or ``"tip_velocity"``.
-    sensor_noise, process_noise : float
-        Noise spectral densities (module docstring): output units per sqrt(Hz), N/sqrt(Hz).
+        The sensors' spec, e.g. ``"tip_velocity"`` or ``"strain@0.05,charge_1"``.
+    sensor_noise : float or tuple of float
+        Noise spectral density of the sensor (module docstring), its unit per sqrt(Hz);
+        one per sensor (a tuple) when there are several.
+    process_noise : float
+        N/sqrt(Hz).
     q, r : numpy.ndarray
         LQR weights (``Q`` on the scaled states, ``R`` on the voltage in ``V_ref``).
     regulator_gain : numpy.ndarray, shape (n_voltages, n)
         ``K`` (V per reduced state unit).
-    kalman_gain : numpy.ndarray, shape (n, 1)
+    kalman_gain : numpy.ndarray, shape (n, p)
         ``L`` (reduced state units per unit of the measured output).
     regulator_eigenvalues, estimator_eigenvalues : numpy.ndarray of complex
         Of ``A - B_v K`` and ``A - L C_s`` (1/s).
@@ -238,13 +243,36 @@ class LQGController:
 
     @property
     def sensor_row(self) -> int:
-        """Row of a model's ``C`` that the controller reads."""
+        """Row of a model's ``C`` that the controller reads (a tip sensor's, in a model
+        with the default outputs; any other: ``model.output_row(name)``)."""
+        if self.sensor not in SENSORS:
+            raise ModelError(f"sensor_row: {self.sensor} has no fixed row; find it by name "
+                             f"(model.output_row)")
         return SENSORS[self.sensor]
 
     @property
     def sensors(self) -> tuple:
         """The measured outputs, in the order of the controller's inputs."""
-        return (self.sensor,)
+        return tuple(self.sensor.split(","))
+
+    @property
+    def input_units(self) -> tuple:
+        """Each sensor's unit (``"m"``, ``"m/s"``, ``"m/m"``, ``"C"``)."""
+        from acld.reduce.outputs import output_unit
+
+        return tuple(output_unit(n) for n in self.input_names)
+
+    def details(self) -> dict:
+        """The law's figures for a controller file or ``--json``: noises, weights,
+        roll-off and regulated modes."""
+        noise = self.sensor_noise
+        return {"sensor_noise": list(noise) if isinstance(noise, tuple) else [noise],
+                "sensor_noise_units": [f"{u}/sqrt(Hz), two-sided" for u in self.input_units],
+                "process_noise": self.process_noise, "q": self.q.tolist(),
+                "r": self.r.tolist(), "rolloff_rad_s": self.rolloff_rad_s,
+                "regulated_modes": self.regulated_modes,
+                "filter_states": self.filter_states,
+                "voltage_scale_v": self.voltage_scale, "normalisation": self.normalisation}
 
     @property
     def sensor_rows(self) -> tuple:
@@ -279,7 +307,9 @@ class LQGController:
         except ImportError:
             raise ModelError("to_control: python-control is not installed "
                              "(pip install 'acld[control]')") from None
-        return control.ss(self.a, self.b, self.c, self.d, inputs=list(self.input_names),
+        # python-control refuses '.' in names (as ReducedModel.to_control).
+        return control.ss(self.a, self.b, self.c, self.d,
+                          inputs=[n.replace(".", "p") for n in self.input_names],
                           outputs=list(self.output_names), states=list(self.state_names))
 
 
@@ -320,9 +350,8 @@ def _weights(reduced: ReducedModel, q, r, regulated_modes):
     return q_matrix, r_matrix, k
 
 
-def design_lqg(reduced: ReducedModel, q, r, sensor: str = "tip_displacement",
-               sensor_noise: float | None = None,
-               process_noise: float = DEFAULT_PROCESS_NOISE,
+def design_lqg(reduced: ReducedModel, q, r, sensor="tip_displacement",
+               sensor_noise=None, process_noise: float = DEFAULT_PROCESS_NOISE,
                method: str | None = "scipy", rolloff: float | None = ROLLOFF_FACTOR,
                regulated_modes: int | None = None) -> LQGController:
     """LQG on a reduced model: the LQR gain on the Kalman filter's estimate.
@@ -336,11 +365,13 @@ def design_lqg(reduced: ReducedModel, q, r, sensor: str = "tip_displacement",
         ``2 regulated_modes`` entries of the regulated states (zeros added).
     r : array_like or float
         ``R`` on the voltages in units of ``reduced.voltage_scale``.
-    sensor : {"tip_displacement", "tip_velocity"}
-        The measured output.
-    sensor_noise : float, optional
-        ``sqrt(V)`` in m/sqrt(Hz) or (m/s)/sqrt(Hz); default
-        ``DEFAULT_SENSOR_NOISE[sensor]``.
+    sensor : str or sequence of str
+        The measured outputs, outputs of ``reduced`` (:mod:`acld.reduce.outputs`:
+        ``"tip_velocity"``, ``"strain@0.05,charge_1"``, ...), in SI units.
+    sensor_noise : float or sequence of float, optional
+        ``sqrt(V)`` of each sensor, in its unit per sqrt(Hz) (one value per sensor);
+        default :data:`DEFAULT_SENSOR_NOISE` for a tip sensor, the same first-mode
+        signal-to-noise ratio for any other (:mod:`acld.control.lqg_sensors`).
     process_noise : float
         ``sqrt(W)`` of the disturbance force (N/sqrt(Hz)).
     method : {"scipy", None, "slycot", "casadi"}
@@ -349,7 +380,7 @@ def design_lqg(reduced: ReducedModel, q, r, sensor: str = "tip_displacement",
         solution of the roll-off filter's design on structure 1 ("less than n stable
         eigenvalues"), where SciPy's is verified (without the filter both agree to 2e-10).
     rolloff : float or None
-        Corner of the sensor's roll-off filter in units of the highest regulated mode's
+        Corner of each sensor's roll-off filter in units of the highest regulated mode's
         ``|lambda|`` (module docstring); ``None``: no filter (the unsafe old design).
     regulated_modes : int, optional
         The first this many modes are regulated; the rest of ``reduced``'s modes are
@@ -362,58 +393,47 @@ def design_lqg(reduced: ReducedModel, q, r, sensor: str = "tip_displacement",
     Raises
     ------
     ModelError
-        For a bad argument (a non-zero weight on a residual mode included).
+        For a bad argument (a non-zero weight on a residual mode, a sensor the model does
+        not carry included).
     NumericalError
         If either Riccati equation has no stabilising solution.
     """
-    one_of("sensor", sensor, SENSORS)
+    from acld.control.lqg_sensors import expand, sensor_list, sensor_noises
+
+    sensors = expand(reduced, sensor_list(sensor))
     method = default_method() if method is None else one_of("method", method, METHODS)
-    if sensor_noise is None:
-        sensor_noise = DEFAULT_SENSOR_NOISE[sensor]
-    sensor_noise = number("sensor_noise", sensor_noise, positive=True)
     process_noise = number("process_noise", process_noise, positive=True)
+    rows = [reduced.output_row(s) for s in sensors]  # by name: a model may carry others
+    noise = sensor_noises(reduced, sensors, sensor_noise)
     q_matrix, r_matrix, n_reg = _weights(reduced, q, r, regulated_modes)
-    row = reduced.output_row(sensor)  # by name: a model may carry other outputs too
     k, _, e_reg = design_lqr(reduced, q_matrix, r_matrix, method=method)
+    corner = None if rolloff is None else number("rolloff", rolloff, positive=True) * float(
+        np.abs(reduced.eigenvalues[n_reg - 1]))
+    plant, filt = _estimator_plant(reduced, rows, corner)
+    nf = 0 if filt is None else filt[0].shape[0]
+    k = np.hstack([k, np.zeros((reduced.n_voltages, nf))])
+    a, b, c, d, g = plant
+    # Each output in units of its own noise: one scalar noise for the scaled outputs.
+    gain, _, e_est = kalman_gain(a, c / noise[:, None], g, process_noise, 1.0, method=method)
+    gain = gain / noise[None, :]
+    ac, bc, cc = _controller_matrices(plant, k, gain, filt)
     b_v = reduced.b[:, reduced.voltage_columns]
-    c_s = reduced.c[row:row + 1]
-    d_sv = reduced.d[row:row + 1, reduced.voltage_columns]
-    g = reduced.disturbance_input()[:, None]
-    n, m = reduced.n_states, reduced.n_voltages
-    corner = None
-    # The estimator's plant: G, or F G with the roll-off filter F on the sensor.
-    a, b, c, d = reduced.a, b_v, c_s, d_sv
-    nf = 0
-    if rolloff is not None:
-        corner = number("rolloff", rolloff, positive=True) * float(
-            np.abs(reduced.eigenvalues[n_reg - 1]))
-        af, bf, cf, df = rolloff_filter(corner)
-        nf = af.shape[0]
-        a = np.block([[reduced.a, np.zeros((n, nf))], [bf @ c_s, af]])
-        b = np.vstack([b_v, bf @ d_sv])
-        c, d = np.hstack([df @ c_s, cf]), df @ d_sv
-        g = np.vstack([g, np.zeros((nf, 1))])
-        k = np.hstack([k, np.zeros((m, nf))])
-    gain, _, e_est = kalman_gain(a, c, g, process_noise, sensor_noise, method=method)
-    ac, bc, cc = a - b @ k - gain @ (c - d @ k), gain, -k
-    if nf:  # the filter in front of the estimator: states [xf; x_hat; xf_hat]
-        ne = ac.shape[0]
-        ac = np.block([[af, np.zeros((nf, ne))], [bc @ cf, ac]])
-        bc = np.vstack([bf, bc @ df])
-        cc = np.hstack([np.zeros((m, nf)), cc])
-    dc = np.zeros((m, 1))
-    e_cl = np.linalg.eigvals(feedback_matrix(reduced.a, b_v, c_s, d_sv, ac, bc, cc, dc))
+    dc = np.zeros((reduced.n_voltages, len(rows)))
+    e_cl = np.linalg.eigvals(feedback_matrix(reduced.a, b_v, reduced.c[rows],
+                                             reduced.d[rows][:, reduced.voltage_columns],
+                                             ac, bc, cc, dc))
     filter_names = tuple(f"sensor filter state {i}" for i in range(nf))
     names = (filter_names + tuple(f"estimated {s}" for s in reduced.state_names)
              + tuple(f"estimated {s}" for s in filter_names))
     scale = np.concatenate([np.ones(nf), np.asarray(reduced.state_scale, dtype=float),
                             np.ones(nf)])
     return LQGController(
-        a=ac, b=bc, c=cc, d=dc, sensor=sensor, sensor_noise=sensor_noise,
+        a=ac, b=bc, c=cc, d=dc, sensor=",".join(sensors),
+        sensor_noise=float(noise[0]) if len(sensors) == 1 else tuple(noise.tolist()),
         process_noise=process_noise, q=q_matrix, r=r_matrix, regulator_gain=k,
         kalman_gain=gain, regulator_eigenvalues=e_reg, estimator_eigenvalues=e_est,
         closed_loop_eigenvalues=e_cl, state_names=names,
-        input_names=(reduced.output_names[row],),
+        input_names=tuple(reduced.output_names[i] for i in rows),
         output_names=tuple(reduced.input_names[reduced.voltage_columns]),
         state_scale=scale, voltage_scale=float(reduced.voltage_scale),
         normalisation=reduced.normalisation, rolloff_rad_s=corner,
@@ -421,3 +441,32 @@ def design_lqg(reduced: ReducedModel, q, r, sensor: str = "tip_displacement",
         metadata=dict(reduced.metadata))
 
 
+def _estimator_plant(reduced, rows, corner):
+    """``((A, B, C, D, G), filter)``: the plant the Kalman filter is designed for, ``G``
+    (the reduced model, sensors ``rows``) or ``F G`` with one roll-off filter ``F`` per
+    sensor at ``corner`` rad/s (``filter`` its ``(Af, Bf, Cf, Df)``; ``None`` without)."""
+    from acld.control.lqg_sensors import rolloff_bank
+
+    b_v = reduced.b[:, reduced.voltage_columns]
+    c_s, d_sv = reduced.c[rows], reduced.d[rows][:, reduced.voltage_columns]
+    g = reduced.disturbance_input()[:, None]
+    if corner is None:
+        return (reduced.a, b_v, c_s, d_sv, g), None
+    af, bf, cf, df = filt = rolloff_bank(corner, len(rows))
+    n, nf = reduced.n_states, af.shape[0]
+    a = np.block([[reduced.a, np.zeros((n, nf))], [bf @ c_s, af]])
+    b = np.vstack([b_v, bf @ d_sv])
+    return (a, b, np.hstack([df @ c_s, cf]), df @ d_sv, np.vstack([g, np.zeros((nf, 1))])), filt
+
+
+def _controller_matrices(plant, k, gain, filt):
+    """``(Ac, Bc, Cc)`` of the estimator plus regulator, ``v = -K x_hat``; with a roll-off
+    filter in front of the estimator the state is ``[xf; x_hat; xf_hat]``."""
+    a, b, c, d, _ = plant
+    ac, bc, cc = a - b @ k - gain @ (c - d @ k), gain, -k
+    if filt is None:
+        return ac, bc, cc
+    af, bf, cf, df = filt
+    nf, ne = af.shape[0], ac.shape[0]
+    ac = np.block([[af, np.zeros((nf, ne))], [bc @ cf, ac]])
+    return ac, np.vstack([bf, bc @ df]), np.hstack([np.zeros((k.shape[0], nf)), cc])
