@@ -81,7 +81,8 @@ def campaign(n_beams: int = 40, seed: int = 0, law: str = "lqg",
         ``beams``; ``nominal_stable`` (beams stable on the nominal full model),
         ``all_stable`` (also at both scales: what ``acld control`` writes), ``refused``
         (the rest), ``design_failed``, ``written_unstable`` (always 0: every written
-        controller was checked), and the first-mode damping, open and closed (full loop),
+        controller was checked), ``certified`` (the law's own robustness certificate, the
+        hinf law's small gain), and the first-mode damping, open and closed (full loop),
         per beam.
     """
     import acld
@@ -91,7 +92,7 @@ def campaign(n_beams: int = 40, seed: int = 0, law: str = "lqg",
 
     rng = np.random.default_rng(seed)
     counts = {"beams": n_beams, "nominal_stable": 0, "all_stable": 0, "refused": 0,
-              "design_failed": 0, "written_unstable": 0}
+              "design_failed": 0, "written_unstable": 0, "certified": 0}
     damping = []
     for _ in range(n_beams):
         config = random_config(rng)
@@ -107,6 +108,9 @@ def campaign(n_beams: int = 40, seed: int = 0, law: str = "lqg",
             counts["refused"] += 1
             continue
         check = verify_controller(red, ctrl, config, margins=False)
+        # A law that certifies robustness itself (hinf: small gain on the grid).
+        counts["certified"] += bool(getattr(ctrl, "details", dict)().get(
+            "robust_stability_certified", False))
         counts["nominal_stable"] += check.nominal.stable
         counts["all_stable"] += check.stable
         counts["refused"] += not check.stable

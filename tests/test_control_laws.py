@@ -105,7 +105,7 @@ def test_disk_margin_beyond_two_has_no_gain_limit():
 # --- H-infinity ---------------------------------------------------------------------------
 
 def test_hinf_loop_closed_here_on_the_full_model_and_the_truncation_bound():
-    from acld.control.hinf import design_hinf
+    from acld.control.hinf import WEIGHT_SPAN, design_hinf
 
     config = acld.paper_config("structure1")
     red = acld.reduce_model(config)
@@ -114,18 +114,30 @@ def test_hinf_loop_closed_here_on_the_full_model_and_the_truncation_bound():
     full = acld.build_model(config)
     lam = np.linalg.eigvals(loop_from_ghm(full, ctrl))
     assert lam.real.max() < 0
-    # Small gain: gamma < 1 and the measured figure below 1.
-    assert ctrl.gamma < 1 and ctrl.small_gain < 1
-    # The weight bounds |G_full - G_r| at the truncated modes' resonances, G_full solved
-    # here densely from (K - w^2 M + i w D) x = F_c (voltage -> tip velocity i w x_tip).
+    # Small gain: gamma < 1 and the certificate below 1.
+    assert ctrl.gamma < 1 and ctrl.small_gain <= ctrl.small_gain_bound < 1
+    # At every truncated resonance of the full model, |G_full - G_r| solved here densely
+    # from (K - w^2 M + i w D) x = F_c (voltage -> tip velocity i w x_tip), times
+    # |K / (1 - G_r K)| from the controller's matrices: below the certificate; and below
+    # the weight where the weight is fitted.
     m, d, k = (x.toarray() for x in (full.mass, full.damping, full.stiffness))
     r = red.reduced
-    for z in red.modes.eigenvalues[r.n_modes:r.n_modes + 6]:
+    top = float(np.abs(r.eigenvalues).max())
+    checked = 0
+    for z in red.modes.eigenvalues[r.n_modes:]:
         w = abs(z.imag)
         x = np.linalg.solve(k - w * w * m + 1j * w * d, full.piezo_force[:, 0])
         g_full = 1j * w * x[full.tip_dof]
         g_r = (r.c[1] @ np.linalg.solve(1j * w * np.eye(r.n_states) - r.a, r.b[:, 0]))
-        assert abs(g_full - g_r) <= ctrl.weight.magnitude([w])[0] * (1 + 1e-9)
+        k_w = (ctrl.c @ np.linalg.solve(1j * w * np.eye(ctrl.n_states) - ctrl.a, ctrl.b)
+               + ctrl.d)[0, 0]
+        # The grid holds each resonance's peak; the figures agree to the solves' rounding.
+        assert abs(g_full - g_r) * abs(k_w / (1 - g_r * k_w)) <= ctrl.small_gain_bound * (
+            1 + 1e-6)
+        if w <= WEIGHT_SPAN * top:
+            assert abs(g_full - g_r) <= ctrl.weight.magnitude([w])[0] * (1 + 1e-9)
+        checked += 1
+    assert checked > 10
 
 
 # --- refusal, --allow-unstable, --vem-scale -----------------------------------------------

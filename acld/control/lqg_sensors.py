@@ -176,7 +176,7 @@ def sensor_noises(reduced, sensors, sensor_noise) -> np.ndarray:
                             maximum=NOISE_RANGE[1]) for v in values])
 
 
-def rolloff_bank(corner_rad_s: float, count: int):
+def rolloff_bank(corner_rad_s: float, count: int, order: int | None = None):
     """``count`` equal Butterworth low-passes (:func:`acld.control.lqg.rolloff_filter`),
     one per sensor, as one block-diagonal state space.
 
@@ -184,6 +184,8 @@ def rolloff_bank(corner_rad_s: float, count: int):
     ----------
     corner_rad_s : float
     count : int
+    order : int, optional
+        Poles of each filter (default :data:`acld.control.lqg.ROLLOFF_ORDER`).
 
     Returns
     -------
@@ -192,7 +194,7 @@ def rolloff_bank(corner_rad_s: float, count: int):
     """
     import scipy.linalg as sla
 
-    from acld.control.lqg import rolloff_filter
+    from acld.control.lqg import ROLLOFF_ORDER, rolloff_filter
 
-    one = rolloff_filter(corner_rad_s)
+    one = rolloff_filter(corner_rad_s, ROLLOFF_ORDER if order is None else order)
     return tuple(sla.block_diag(*([x] * count)) for x in one)
