@@ -267,7 +267,9 @@ class LQGController:
         roll-off and regulated modes."""
         noise = self.sensor_noise
         return {"sensor_noise": list(noise) if isinstance(noise, tuple) else [noise],
-                "sensor_noise_units": [f"{u}/sqrt(Hz), two-sided" for u in self.input_units],
+                "sensor_noise_units": [f"({u})/sqrt(Hz), two-sided" if "/" in u
+                                       else f"{u}/sqrt(Hz), two-sided"
+                                       for u in self.input_units],
                 "process_noise": self.process_noise, "q": self.q.tolist(),
                 "r": self.r.tolist(), "rolloff_rad_s": self.rolloff_rad_s,
                 "regulated_modes": self.regulated_modes,
