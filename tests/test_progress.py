@@ -19,7 +19,10 @@ import time
 
 import pytest
 
-from acld.io.progress import WIDTH, Progress, ProgressBar
+import re
+
+from acld.io.progress import Progress
+from tests.beams import TWO_PATCH_TOML
 
 pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="needs a pseudo-terminal")
 
@@ -118,26 +121,82 @@ def test_optimise_draws_its_bar_on_a_terminal_and_not_when_quiet_or_piped():
     assert piped.returncode == 0 and "generation" not in piped.stderr
 
 
-class _Terminal(io.StringIO):
-    def isatty(self) -> bool:
-        return True
+#: tqdm's "[elapsed<remaining" field with a number for the remaining time: the ETA (a bar
+#: that has not yet measured a rate shows "<?" instead).
+ETA = re.compile(r"\d\d:\d\d<\d\d:\d\d")
+
+TUNE = [sys.executable, "-m", "acld", "tune", "--paper", "structure1", "--workers", "1",
+        "--particles", "10", "--iterations", "150", "--evaluations", "400"]
 
 
-def test_bar_redraws_in_place_and_ends_the_line():
-    out = _Terminal()
-    bar = ProgressBar(4, "PSO closed_loop", "points", stream=out)
-    bar.step()
-    bar.update(4, "best 0.5")
-    bar.close()
-    frames = out.getvalue().split("\r")[1:]
-    assert frames[0] == "PSO closed_loop [" + "#" * (WIDTH // 4) + "." * (WIDTH - WIDTH // 4) \
-        + "] 1/4 points"
-    assert frames[1] == f"PSO closed_loop [{'#' * WIDTH}] 4/4 points best 0.5\n"
+def test_tune_draws_an_eta_for_pso_and_casadi_on_a_terminal_only():
+    rc, out, err = _run_with_stderr_on_a_terminal(TUNE)
+    assert rc == 0, err
+    frames = err.split("\r")
+    pso = [f for f in frames if "PSO closed_loop" in f and "iteration" in f]
+    casadi = [f for f in frames if "CasADi closed_loop" in f and "evaluation" in f]
+    assert any(ETA.search(f) for f in pso), pso[-3:]
+    assert any(ETA.search(f) for f in casadi), casadi[-3:]
+    assert "best=" in pso[-1]
+    assert "pso: objective" in out and "iteration" not in out  # stdout stays clean
+
+    rc, out, err = _run_with_stderr_on_a_terminal(TUNE + ["--quiet"])
+    assert rc == 0 and "PSO" not in err and "CasADi" not in err
+
+    piped = subprocess.run(TUNE, capture_output=True, text=True)
+    assert piped.returncode == 0 and "PSO" not in piped.stderr and "CasADi" not in piped.stderr
+
+
+def _sweep(tmp_path, *extra) -> list[str]:
+    beam = tmp_path / "two.toml"
+    beam.write_text(TWO_PATCH_TOML)
+    return [sys.executable, "-m", "acld", "sweep", str(beam), "--vary",
+            "patches.0.start=0.0:0.05:6", "--modes", "2", "--workers", "1", "--output",
+            str(tmp_path / "s.csv"), *extra]
+
+
+def test_sweep_draws_an_eta_on_a_terminal_only(tmp_path):
+    rc, out, err = _run_with_stderr_on_a_terminal(_sweep(tmp_path))
+    assert rc == 0, err
+    frames = [f for f in err.split("\r") if "sweep:" in f and "point" in f]
+    assert any(ETA.search(f) for f in frames), frames[-3:]
+    assert "sweep:" not in out and "6 points (6 computed" in out
+
+    (tmp_path / "s.csv").unlink()
+    rc, out, err = _run_with_stderr_on_a_terminal(_sweep(tmp_path, "--quiet"))
+    assert rc == 0 and "sweep:" not in err
+    (tmp_path / "s.csv").unlink()
+    piped = subprocess.run(_sweep(tmp_path), capture_output=True, text=True)
+    assert piped.returncode == 0 and "sweep:" not in piped.stderr
+
+
+def test_a_resumed_run_starts_its_bar_at_the_steps_already_done():
+    master, slave = _terminal()
+    try:
+        with open(slave, "w", closefd=False) as tty:
+            with Progress(10, "resume", unit="point", stream=tty, initial=7) as bar:
+                assert bar.drawn and bar.done == 7
+                bar.update(3)
+                assert bar.done == 10
+            drawn = _drain(master).decode(errors="replace")
+    finally:
+        os.close(master)
+        os.close(slave)
+    assert "7/10" in drawn  # the first frame counts the rows read back
 
 
 def test_nothing_is_drawn_off_a_terminal_or_for_nothing_to_do():
-    for stream, total in ((io.StringIO(), 3), (_Terminal(), 0)):
-        bar = ProgressBar(total, "x", stream=stream)
-        bar.step()
-        bar.close()
-        assert stream.getvalue() == ""
+    master, slave = _terminal()
+    try:
+        with open(slave, "w", closefd=False) as tty:
+            for stream, total in ((io.StringIO(), 3), (tty, 0)):
+                with Progress(total, "x", stream=stream) as bar:
+                    bar.update(1)
+                assert not bar.drawn
+            tty.write("end\n")
+            tty.flush()
+            drawn = _drain(master).decode(errors="replace")
+    finally:
+        os.close(master)
+        os.close(slave)
+    assert drawn.strip() == "end"

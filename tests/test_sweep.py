@@ -458,36 +458,6 @@ def test_placement_sweep_of_structure1_reproduces_table2(tmp_path, capsys):
         assert max(abs(o / p - 1) for o, p in zip(ours, TABLE2_FULL_HZ[name])) < 5e-4
 
 
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="a pseudo-terminal")
-def test_progress_bar_only_on_a_terminal(tmp_path):
-    import pty
-
-    config = _config(tmp_path)
-    args = [sys.executable, "-m", "acld.cli", "sweep", str(config), "--vary",
-            "beam.thickness=0.002,0.0025,0.003", "--modes", "2"]
-    leader, follower = pty.openpty()
-    try:
-        proc = subprocess.run(args + ["--output", str(tmp_path / "a.csv")],
-                              stdout=subprocess.PIPE, stderr=follower, timeout=120)
-        os.close(follower)
-        drawn = b""
-        while True:
-            try:
-                chunk = os.read(leader, 4096)
-            except OSError:  # the terminal's other end is closed: all read
-                break
-            if not chunk:
-                break
-            drawn += chunk
-    finally:
-        os.close(leader)
-    assert proc.returncode == 0
-    assert b"3/3 points" in drawn and b"\r[" in drawn
-    piped = subprocess.run(args + ["--output", str(tmp_path / "b.csv")],
-                           capture_output=True, timeout=120)
-    assert piped.returncode == 0 and piped.stderr == b""
-
-
 def test_weights_written_by_acld_tune_drive_the_sweep(tmp_path, capsys):
     # The chain tune -> sweep: the point's closed loop equals `acld lqr --weights` on the
     # same file (a second route through the CLI).

@@ -104,7 +104,8 @@ def run(args) -> int:
         runs["pso"] = pso(problem, settings, seed=args.seed, workers=workers,
                           progress=progress)
     if args.method in ("casadi", "both"):
-        runs["casadi"] = tune_casadi(problem, max_evaluations=args.evaluations, seed=args.seed)
+        runs["casadi"] = tune_casadi(problem, max_evaluations=args.evaluations, seed=args.seed,
+                                     progress=progress)
     if args.output:
         best = min(runs.values(), key=lambda r: r.value)
         save_weights(args.output, weights_document(best, problem, model))

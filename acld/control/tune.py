@@ -33,7 +33,7 @@ from threadpoolctl import threadpool_limits
 
 from acld.checks import integer, number, seed as check_seed
 from acld.errors import ModelError
-from acld.io.progress import ProgressBar
+from acld.io.progress import Progress
 from acld.io.weights import WEIGHTS_FORMAT
 from acld.control.objectives import Evaluation, TuningProblem, casadi_objective_function, evaluate
 from acld.study.pool import WorkerPool, check_workers, idle_cores
@@ -176,7 +176,8 @@ def pso(problem: TuningProblem, settings: PSOSettings = PSOSettings(), seed: int
     v = np.zeros((n, dim))
     vmax = hi - lo
     start = time.perf_counter()
-    bar = ProgressBar(settings.iterations, f"PSO {problem.objective}", enabled=progress)
+    bar = Progress(settings.iterations, f"PSO {problem.objective}", enabled=progress,
+                   unit="iteration")
     own_pool = (WorkerPool(workers, _receive_problem, (problem,))
                 if pool is None and workers > 1 else None)
     evaluations = 0
@@ -202,7 +203,7 @@ def pso(problem: TuningProblem, settings: PSOSettings = PSOSettings(), seed: int
         best_x, best_f, best_ev = x.copy(), f.copy(), list(evs)
         g = int(np.argmin(best_f))
         history = [best_f[g]]
-        bar.update(1, f"best {best_f[g]:.6g}")
+        bar.set(1, best=f"{best_f[g]:.6g}")
         for it in range(1, settings.iterations):
             r1, r2 = rng.random((n, dim)), rng.random((n, dim))
             v = (settings.inertia * v + settings.c1 * r1 * (best_x - x)
@@ -215,7 +216,7 @@ def pso(problem: TuningProblem, settings: PSOSettings = PSOSettings(), seed: int
                 best_x[i], best_f[i], best_ev[i] = x[i], f[i], evs[i]
             g = int(np.argmin(best_f))
             history.append(best_f[g])
-            bar.update(it + 1, f"best {best_f[g]:.6g}")
+            bar.set(it + 1, best=f"{best_f[g]:.6g}")
     except BaseException:
         if own_pool is not None:
             own_pool.terminate()
@@ -274,7 +275,8 @@ class CasadiObjective:
 
 
 def tune_casadi(problem: TuningProblem, starts: np.ndarray | None = None,
-                max_evaluations: int = CASADI_EVALUATIONS, seed: int = 0) -> TuningResult:
+                max_evaluations: int = CASADI_EVALUATIONS, seed: int = 0,
+                progress: bool = False) -> TuningResult:
     """Gradient-based tuning with CasADi derivatives (L-BFGS-B on log10 of the weights).
 
     Parameters
@@ -287,6 +289,8 @@ def tune_casadi(problem: TuningProblem, starts: np.ndarray | None = None,
         Budget of objective-and-gradient evaluations over all starts (the final NumPy
         evaluation of the best point, for its figures, is not counted).
     seed : int
+    progress : bool
+        Show a progress bar of the evaluation budget on stderr (only if it is a terminal).
 
     Returns
     -------
@@ -308,6 +312,8 @@ def tune_casadi(problem: TuningProblem, starts: np.ndarray | None = None,
     objective = CasadiObjective(problem)
     history, best_z, best_f = [], None, np.inf
     start_time = time.perf_counter()
+    bar = Progress(max_evaluations, f"CasADi {problem.objective}", enabled=progress,
+                   unit="evaluation")
 
     def tracked(z):
         nonlocal best_z, best_f
@@ -317,9 +323,10 @@ def tune_casadi(problem: TuningProblem, starts: np.ndarray | None = None,
         if f < best_f:
             best_f, best_z = f, np.array(z, dtype=float)
         history.append(best_f)
+        bar.update(1, best=f"{best_f:.6g}")
         return f, g
 
-    with threadpool_limits(1):
+    with threadpool_limits(1), bar:
         k = 0
         while objective.evaluations < max_evaluations:
             z0 = fixed[k] if k < len(fixed) else lo + (hi - lo) * rng.random(problem.dimension)

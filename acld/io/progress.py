@@ -1,6 +1,8 @@
 """Progress of long work: one bar with an ETA on stderr when it is a terminal.
 
-``Progress`` wraps `tqdm <https://tqdm.github.io>`_ (elapsed time, rate and ETA, redrawn
+The one progress bar of every long command (``tune``'s swarm and CasADi budget, ``sweep``'s
+points on local workers or a Dask cluster, ``optimise``'s generations, ``fit-ghm``'s starts,
+``reproduce``'s stages). ``Progress`` wraps `tqdm <https://tqdm.github.io>`_ (elapsed time, rate and ETA, redrawn
 at most ten times a second) behind three calls, so that every long command draws the same
 bar and a test can drive it: ``update(n)``, ``set(done)`` and ``close()`` (or use it as a
 context manager). Nothing is drawn when stderr is not a terminal (a pipe, a file, a CI
@@ -28,18 +30,22 @@ class Progress:
         Name of one step (``"design"``, ``"point"``, ...).
     stream : file, optional
         Where to draw (default ``sys.stderr``); drawn only if it is a terminal.
+    initial : int
+        Steps already done when the bar starts (not counted in the rate or the ETA).
     """
 
     def __init__(self, total: int | None, label: str = "", enabled: bool = True,
-                 unit: str = "it", stream=None):
+                 unit: str = "it", stream=None, initial: int = 0):
         self.stream = sys.stderr if stream is None else stream
-        self.total, self.done = total, 0
+        self.total, self.done = total, initial
         self._bar = None
         if enabled and _is_terminal(self.stream) and (total is None or total > 0):
             from tqdm import tqdm
 
+            # initial: steps done before this run (a resumed sweep's rows), so that the
+            # rate and the ETA count only the work done now.
             self._bar = tqdm(total=total, desc=label or None, unit=unit, file=self.stream,
-                             leave=False, mininterval=0.1)
+                             leave=False, mininterval=0.1, initial=initial)
 
     @property
     def drawn(self) -> bool:
@@ -92,65 +98,3 @@ def _is_terminal(stream) -> bool:
         return bool(stream.isatty())
     except (AttributeError, ValueError):  # no isatty, or a closed stream
         return False
-
-
-# The bar of the library's own loops (tune's swarm, sweep's points): no ETA, no tqdm.
-#: Characters of the bar itself.
-WIDTH = 30
-
-
-class ProgressBar:
-    """``label [#####.....] done/total unit note`` on one line of ``stream``.
-
-    Parameters
-    ----------
-    total : int
-        The count at completion (nothing is drawn for 0).
-    label : str
-        Printed before the bar ("" for none).
-    unit : str
-        Printed after the count (e.g. ``"points"``).
-    enabled : bool
-        Draw at all (also requires ``stream.isatty()``).
-    stream : file, optional
-        Default ``sys.stderr``.
-    """
-
-    def __init__(self, total: int, label: str = "", unit: str = "", enabled: bool = True,
-                 stream=None):
-        self.stream = sys.stderr if stream is None else stream
-        self.total, self.label, self.unit, self.done = total, label, unit, 0
-        self.enabled = enabled and total > 0 and self.stream.isatty()
-
-    def update(self, done: int, note: str = "") -> None:
-        """Redraw with ``done`` of ``total`` finished.
-
-        Parameters
-        ----------
-        done : int
-        note : str
-            Printed after the count (e.g. the best value so far).
-        """
-        self.done = done
-        if self.enabled:
-            filled = int(WIDTH * min(done, self.total) / self.total)
-            text = " ".join(t for t in (self.label, f"[{'#' * filled}{'.' * (WIDTH - filled)}]",
-                                        f"{done}/{self.total}", self.unit, note) if t)
-            self.stream.write("\r" + text)
-            self.stream.flush()
-
-    def step(self, count: int = 1, note: str = "") -> None:
-        """Redraw with ``count`` more finished.
-
-        Parameters
-        ----------
-        count : int
-        note : str
-        """
-        self.update(self.done + count, note)
-
-    def close(self) -> None:
-        """End the line (when anything was drawn)."""
-        if self.enabled:
-            self.stream.write("\n")
-            self.stream.flush()

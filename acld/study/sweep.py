@@ -42,7 +42,7 @@ from pathlib import Path
 
 from acld.errors import ModelError, OutputError
 from acld.io.files import check_output_path
-from acld.io.progress import ProgressBar
+from acld.io.progress import Progress
 from acld.io.table import append_row, open_for_append, read_table, write_table
 # The stages of a sweep, one module each; their names are found here too, as before.
 from acld.study.engines import DaskEngine, EngineError, LocalEngine
@@ -204,8 +204,7 @@ def _run_locked(path, header, variations, docs, keys, points, settings, workers,
             todo[k] = todo.get(k, 0) + 1
     # The values as they went into each document (an integer given for a float is a float).
     values_of = {k: {v.key: value_at(d, v.key) for v in variations} for k, d in zip(keys, docs)}
-    bar = ProgressBar(len(points), unit="points", enabled=progress)
-    bar.step(reused)
+    bar = Progress(len(points), "sweep", enabled=progress, unit="point", initial=reused)
     try:
         if jobs:
             engine = DaskEngine(scheduler) if scheduler else LocalEngine(workers)
@@ -214,7 +213,7 @@ def _run_locked(path, header, variations, docs, keys, points, settings, workers,
                     row = format_row(values_of[key], result, key, settings)
                     append_row(table, path, row)
                     rows[key] = row
-                    bar.step(todo[key])
+                    bar.update(todo[key])
     finally:
         bar.close()
     ordered = [rows[k] for k in keys]
