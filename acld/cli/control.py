@@ -13,6 +13,7 @@ from acld.cli.options import (
     lq_weights,
     model_arguments,
     modes_argument,
+    plot_arguments,
     print_json,
     reduction_arguments,
     require_controllable,
@@ -71,6 +72,9 @@ def law_arguments(p, sensor_choices=None) -> None:
                    help="write the controller even when a full-model loop is unstable")
     p.add_argument("--output", "--out", dest="output", required=True,
                    help="write the controller to this file (.npz)")
+    plot_arguments(p, "the nominal full GHM model (the loop the controller was verified "
+                      "on; written only with the controller)",
+                   "simulated time of the --plot responses (s)")
     json_argument(p)
     reduction_arguments(p)
 
@@ -178,6 +182,33 @@ def run_law(args, law_name: str) -> int:
     -------
     int
     """
+    from acld.control.laws import save_controller
+
+    output, n_modes, options, scales = _checked(args)
+    name, config = load_beam(args)
+    red, ctrl = _design(args, law_name, config, n_modes, options)
+    verification = _verify(args, red, ctrl, config, scales)
+    # The figures are built before anything is written, and written only with the
+    # controller: a refused controller writes no figure.
+    figures = _figures(args, red, ctrl, name, law_name) if args.plot is not None else None
+    save_controller(ctrl, output)
+    if figures is not None:
+        from acld.io.loop_figures import write_lqr_figures
+
+        figures = [str(p) for p in write_lqr_figures(figures, args.plot)]
+    result = _result(name, output, law_name, red.reduced, n_modes, ctrl, verification,
+                     options)
+    result["figures"] = figures
+    if args.json:
+        print_json(result)
+        return 0
+    _print_text(name, result, verification, ctrl, red.reduced, n_modes)
+    return 0
+
+
+def _checked(args) -> tuple:
+    """The output path, ``--modes``, the laws' settings, the VEM scales and the figure
+    folder, checked before any work."""
     from acld.checks import integer
     from acld.io.files import check_output_path
 
@@ -185,19 +216,23 @@ def run_law(args, law_name: str) -> int:
     n_modes = integer("--modes", args.modes, minimum=1)
     options = _options(args)
     scales = _vem_scales(args.vem_scale)
-    name, config = load_beam(args)
+    if args.plot is not None:
+        from acld.io.loop_figures import check_figure_folder
 
+        check_figure_folder(args.plot)
+    return output, n_modes, options, scales
+
+
+def _design(args, law_name, config, n_modes, options) -> tuple:
+    """The reduction (with the law's extra modes and the sensors) and the controller."""
     from acld import build_model, reduce_model
-    from acld.control.laws import LAWS, design, save_controller
+    from acld.control.laws import LAWS, design
     from acld.reduce.statespace import check_dense_size
 
     # Every law is checked on the dense full model: refuse before the work if that
     # cannot fit (the model alone is quick to build).
     check_dense_size(build_model(config, backend=args.backend).mass.shape[0],
                      f"{law_name}'s check on the full model")
-    from acld.control.verify import verify_controller
-    from acld.errors import AcldError
-
     law = LAWS[law_name]
     if law_name != "lqg":
         options["residual_modes"] = 0
@@ -207,12 +242,19 @@ def run_law(args, law_name: str) -> int:
                        method=args.reduction, tol=args.tol, max_iterations=args.max_iterations,
                        keep_internal=args.keep_internal_modes, backend=args.backend,
                        outputs=",".join(sensors))
-    model = red.reduced
-    require_controllable(model, args)
+    require_controllable(red.reduced, args)
     if law_name == "lqg":
-        q, r = lq_weights(args, _Regulated(model, n_modes))
+        q, r = lq_weights(args, _Regulated(red.reduced, n_modes))
         options.update(q=q, r=r)
-    ctrl = design(law_name, red, sensors, options)
+    return red, design(law_name, red, sensors, options)
+
+
+def _verify(args, red, ctrl, config, scales):
+    """The loops on the full models; an unstable one refused (or, with
+    ``--allow-unstable``, a warning)."""
+    from acld.control.verify import verify_controller
+    from acld.errors import AcldError
+
     verification = verify_controller(red, ctrl, config, scales, backend=args.backend)
     refusal = verification.refusal()
     if refusal and not args.allow_unstable:
@@ -220,13 +262,24 @@ def run_law(args, law_name: str) -> int:
     if refusal:
         print(f"acld: warning: {refusal.split('; nothing written')[0]}; written anyway "
               f"(--allow-unstable)", file=sys.stderr)
-    save_controller(ctrl, output)
-    result = _result(name, output, law_name, model, n_modes, ctrl, verification, options)
-    if args.json:
-        print_json(result)
-        return 0
-    _print_text(name, result, verification, ctrl, model, n_modes)
-    return 0
+    return verification
+
+
+def _figures(args, red, ctrl, name, law_name) -> dict:
+    """``--plot DIR``: the figures of the controller closed on the nominal full GHM model
+    (:func:`acld.io.loop_figures.control_figures`), built, not written."""
+    from acld.control.objectives import RELEASE_DISPLACEMENT_M
+    from acld.control.verify import controller_sensors
+    from acld.io.loop_figures import control_figures
+    from acld.reduce.statespace import full_state_space
+    from acld.response.output_feedback import loop_responses, tip_force_for_deflection
+
+    sensors = list(controller_sensors(ctrl))
+    outputs = ["tip_displacement"] + [s for s in sensors if s != "tip_displacement"]
+    plant = full_state_space(red.full, outputs=outputs)
+    load = tip_force_for_deflection(plant, RELEASE_DISPLACEMENT_M)
+    responses = loop_responses(plant, ctrl, sensors, load, args.duration)
+    return control_figures(red, plant, ctrl, sensors, responses, name, law_name)
 
 
 class _Regulated:
@@ -328,3 +381,5 @@ def _print_text(name, result, verification, ctrl, model, n_modes) -> None:
               f"{'stable' if case.stable else 'UNSTABLE'}, largest real part "
               f"{case.check.max_real_part:.4g} 1/s")
     print(f"wrote {result['output']}")
+    if result["figures"]:
+        print(f"figures: {', '.join(result['figures'])}")

@@ -252,25 +252,74 @@ def require_controllable(model, args) -> None:
               f"voltage (damped: the design goes on)", file=sys.stderr)
 
 
-def lq_weight_arguments(p) -> None:
-    """``--q``, ``--r`` and ``--weights`` of the commands that design an LQR.
+#: ``--weights``: the one schema of :mod:`acld.io.weights`.
+WEIGHTS_HELP = ('read q and r from a weights file (.json): one of `acld tune --output`, or '
+                '{"q": number or list, "r": number or list}; instead of --q, --r')
+
+
+def lq_weight_arguments(p, per_patch_r: bool = True, defaults: bool = True) -> None:
+    """``--q``, ``--r`` and ``--weights``: the LQR weights of every command that designs
+    one (lqr, control, lqg, sweep, optimise).
 
     Parameters
     ----------
     p : argparse.ArgumentParser
         The command's parser.
+    per_patch_r : bool
+        ``--r`` takes one value or one per patch (a string, checked against the model);
+        ``False``: one number for every patch (a design study, whose patch count is
+        known only per design; one per patch through ``--weights``).
+    defaults : bool
+        Say the defaults of ``acld lqr`` (Q = 1, R = :data:`LQR_R`) in the help; a
+        design study states its own.
     """
     from acld.reduce.truncate import REFERENCE_VOLTAGE_V
 
+    q_default = "; default 1" if defaults else ""
+    r_default = f"; default {LQR_R:g}" if defaults else ""
     p.add_argument("--q", default=None,
-                   help="Q diagonal on the scaled modal states: one value or one per state "
-                        "(-, >= 0; default 1)")
-    p.add_argument("--r", default=None,
-                   help=f"R diagonal: weight of each patch voltage in units of V_ref = "
-                        f"{REFERENCE_VOLTAGE_V:g} V, one value or one per patch "
-                        f"(-, > 0; default {LQR_R:g})")
-    p.add_argument("--weights", help="read q and r from a weights file of `acld tune "
-                                     "--output` (.json; instead of --q, --r)")
+                   help=f"LQR Q diagonal on the scaled modal states: one value or one per "
+                        f"state (-, >= 0{q_default})")
+    if per_patch_r:
+        p.add_argument("--r", default=None,
+                       help=f"LQR R diagonal: weight of each patch voltage in units of V_ref "
+                            f"= {REFERENCE_VOLTAGE_V:g} V, one value or one per patch "
+                            f"(-, > 0{r_default})")
+    else:
+        p.add_argument("--r", type=float, default=None,
+                       help=f"LQR R: weight of every patch voltage in units of V_ref = "
+                            f"{REFERENCE_VOLTAGE_V:g} V, one value (-, > 0{r_default}; one "
+                            f"per patch: --weights)")
+    p.add_argument("--weights", default=None, help=WEIGHTS_HELP)
+
+
+#: Simulated time (s) of the responses of ``acld lqr`` and of ``acld control --plot``. A
+#: response not settled within it prints as "not settled within the window": the paper's
+#: open loops (damping about 0.5%) need about 5 s.
+RESPONSE_DURATION_S = 2.0
+
+
+def plot_arguments(p, plant: str, duration_help: str) -> None:
+    """``--plot DIR`` and ``--duration``: the figures of a loop
+    (:mod:`acld.io.loop_figures`), for ``acld lqr`` and ``acld control``.
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The command's parser.
+    plant : str
+        What the loop is closed on, for the help.
+    duration_help : str
+        What ``--duration`` sets, for the help.
+    """
+    p.add_argument("--duration", type=float, default=RESPONSE_DURATION_S, help=duration_help)
+    p.add_argument("--plot", metavar="DIR",
+                   help=f"write release.png, tip_load.png (tip displacement after the "
+                        f"release of the static tip load and under it applied at t = 0, "
+                        f"open and closed loop), voltages.png (after the release, against "
+                        f"each rating) and loop.png (the loop broken at the voltages: Bode "
+                        f"and Nyquist, or singular values for several patches), the loop "
+                        f"closed on {plant}, into this folder")
 
 
 def lq_weights(args, model):
@@ -410,22 +459,12 @@ def design_arguments(p, vary_help: str) -> None:
     vary_help : str
         The help of ``--vary``.
     """
-    from acld.reduce.truncate import REFERENCE_VOLTAGE_V
     from acld.study.point import make_settings
 
     model_arguments(p)
     p.add_argument("--vary", action="append", required=True, help=vary_help)
     modes_argument(p, "modes per design")
-    p.add_argument("--q", default=None,
-                   help="LQR Q diagonal on the scaled modal states: one value or one per "
-                        "state (-, >= 0)")
-    p.add_argument("--r", type=float, default=None,
-                   help=f"LQR R: weight of every patch voltage in units of V_ref = "
-                        f"{REFERENCE_VOLTAGE_V:g} V, one value (-, > 0; one per patch: "
-                        f"--weights)")
-    p.add_argument("--weights", default=None,
-                   help='JSON file {"q": number or list, "r": number or list} or a file of '
-                        '`acld tune --output`, instead of --q/--r')
+    lq_weight_arguments(p, per_patch_r=False, defaults=False)
     p.add_argument("--release-deflection", type=float,
                    default=library_default(make_settings, "release_deflection_m"),
                    help="tip deflection (at the load position) held by a load there and "

@@ -1,5 +1,6 @@
-"""Figures of a state-feedback loop: responses, voltages against their rating, and the
-loop's frequency response (``acld lqr --plot DIR``).
+"""Figures of a feedback loop: responses, voltages against their rating, and the loop's
+frequency response (``acld lqr --plot DIR`` for the state feedback, ``acld control --plot
+DIR`` for an output-feedback law closed on the full GHM model).
 
 Every function here builds and returns a :class:`matplotlib.figure.Figure` (so that a
 test can read its labels before it is written); :func:`write_lqr_figures` saves them.
@@ -12,7 +13,10 @@ The loop is broken at the plant input (the patch voltages): with ``u = -K x``,
 ``L`` is dimensionless), and the closed loop's return difference is ``I + L``. One voltage:
 Bode and Nyquist of ``L``. Several: the singular values of ``L(i w)`` and the smallest of
 ``I + L(i w)`` (its inverse bounds the sensitivity at the plant input; a value near 0 is a
-loop near instability).
+loop near instability). An output-feedback controller ``v = K(s) y`` (positive feedback,
+:mod:`acld.control.closedloop`) on the full model ``y = G(s) v`` is broken at the same
+place: ``L(i w) = -K(i w) G(i w)``, ``G`` evaluated sparse on the full GHM model
+(:func:`acld.control.verify.plant_frequency_response`), as its disk margins are.
 """
 
 from __future__ import annotations
@@ -92,7 +96,7 @@ def _time_axes(title: str, ylabel: str):
     fig, ax = pyplot().subplots(figsize=(7.5, 3.8))
     ax.set_xlabel("time (s)")
     ax.set_ylabel(ylabel)
-    ax.set_title(title)
+    ax.set_title(title, fontsize=10)
     ax.grid(True, alpha=0.3)
     return fig, ax
 
@@ -145,17 +149,22 @@ def voltages_figure(response, names, ratings_v, title: str):
     return fig
 
 
-def loop_figure(frequencies_hz, loop, names, title: str):
+def loop_figure(frequencies_hz, loop, names, title: str, formula: str = "K (sI - A)^-1 B",
+                note: str = ""):
     """Bode and Nyquist of a one-voltage loop, or singular values of a MIMO loop.
 
     Parameters
     ----------
     frequencies_hz : numpy.ndarray
     loop : numpy.ndarray of complex, shape (n_frequencies, m, m)
-        :func:`loop_frequency_response`.
+        :func:`loop_frequency_response` or :func:`output_loop_response`.
     names : sequence of str
         The voltages' names (where the loop is broken).
     title : str
+    formula : str
+        What ``L`` is, for the Bode title.
+    note : str
+        A second line of the Bode title (what ``G`` is).
 
     Returns
     -------
@@ -174,8 +183,8 @@ def loop_figure(frequencies_hz, loop, names, title: str):
         ax_m.set_ylabel("|L| (-)")
         ax_p.set_ylabel("phase of L (deg)")
         ax_p.set_xlabel("frequency (Hz)")
-        ax_m.set_title(f"loop L = K (sI - A)^-1 B from {names[0]} back to {names[0]}",
-                       fontsize=9)
+        ax_m.set_title(f"loop L = {formula} from {names[0]} back to {names[0]}"
+                       + (f"\n{note}" if note else ""), fontsize=9)
         ax_n.plot(g.real, g.imag, lw=1.0, label="L(i w), w > 0")
         ax_n.plot(g.real, -g.imag, lw=0.8, ls="--", label="w < 0")
         ax_n.plot([-1], [0], "r+", ms=10, label="-1")
@@ -194,8 +203,8 @@ def loop_figure(frequencies_hz, loop, names, title: str):
         ax.loglog(frequencies_hz, rd[:, -1], "k--", lw=1.0, label="sigma_min(I + L)")
         ax.set_xlabel("frequency (Hz)")
         ax.set_ylabel("singular value (-)")
-        ax.set_title(f"loop L = K (sI - A)^-1 B from the voltages ({', '.join(names)}) "
-                     f"back to them", fontsize=9)
+        ax.set_title(f"loop L = {formula} from the voltages ({', '.join(names)}) "
+                     f"back to them" + (f"\n{note}" if note else ""), fontsize=9)
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8)
     fig.suptitle(title, fontsize=10)
@@ -253,8 +262,84 @@ def lqr_figures(model, gain_v, release_open, release_closed, tip_load_closed,
     }
 
 
+def output_loop_response(full, plant, controller, sensors, frequencies_hz) -> np.ndarray:
+    """``L(i w) = -K(i w) G(i w)``: an output-feedback loop broken at the patch voltages.
+
+    Parameters
+    ----------
+    full : acld.model.ghm.GHMModel
+        The full model (``G`` is evaluated on it, sparse).
+    plant : acld.reduce.models.StateSpaceModel
+        Its first-order model with the ``sensors`` among its outputs.
+    controller : object with ``a, b, c, d``
+        ``v = K(s) y`` in SI units.
+    sensors : sequence of str
+        The controller's inputs in order.
+    frequencies_hz : array_like
+
+    Returns
+    -------
+    numpy.ndarray of complex, shape (n_frequencies, n_voltages, n_voltages)
+    """
+    from acld.control.verify import controller_response, plant_frequency_response
+
+    omega = 2 * np.pi * np.asarray(frequencies_hz, dtype=float)
+    g = plant_frequency_response(full, plant, [plant.output_row(s) for s in sensors], omega)
+    return -np.einsum("wij,wjk->wik", controller_response(controller, omega), g)
+
+
+def control_figures(reduction, plant, controller, sensors, responses: dict, name: str,
+                    law: str) -> dict:
+    """The figures of ``acld control --plot`` (:data:`LQR_FIGURES`), built (not written).
+
+    Parameters
+    ----------
+    reduction : acld.pipeline.Reduction
+        Its ``reduced`` model names the voltages and their ratings, and sets the
+        frequency grid; its ``full`` model is the plant of the loop figure.
+    plant : acld.reduce.models.StateSpaceModel
+        The full model's first-order model the responses were simulated on.
+    controller : object with ``a, b, c, d``
+    sensors : sequence of str
+        The controller's inputs in order.
+    responses : dict
+        :func:`acld.response.output_feedback.loop_responses`.
+    name : str
+        The beam's name, for the titles.
+    law : str
+        The law's name, for the titles.
+
+    Returns
+    -------
+    dict
+        File name -> figure.
+    """
+    model = reduction.reduced
+    names = list(model.input_names[model.voltage_columns])
+    measured = ", ".join(plant.output_names[plant.output_row(s)] for s in sensors)
+    where = f"{name}: {law} closed on the full GHM model"
+    f_hz = _loop_grid(model.frequencies_hz, model.damping_ratios)
+    loop = output_loop_response(reduction.full, plant, controller, sensors, f_hz)
+    return {
+        "release.png": response_figure({"open loop": responses["release_open"],
+                                        "closed loop": responses["release_closed"]},
+                                       f"{where}: release of the static tip load"),
+        "tip_load.png": response_figure({"open loop": responses["load_open"],
+                                         "closed loop": responses["load_closed"]},
+                                        f"{where}: tip load applied at t = 0"),
+        "voltages.png": voltages_figure(responses["release_closed"], names,
+                                        model.voltage_ratings_v,
+                                        f"{where}: control voltages after the release"),
+        "loop.png": loop_figure(f_hz, loop, names, f"{where}: loop broken at the plant input",
+                                formula="-K(s) G(s)",
+                                note=f"G: voltages to {measured} (full GHM model), K: the "
+                                     f"controller"),
+    }
+
+
 def write_lqr_figures(figures: dict, folder: str | Path) -> list[Path]:
-    """Write :func:`lqr_figures` into ``folder`` (created if absent), each atomically.
+    """Write :func:`lqr_figures` or :func:`control_figures` into ``folder`` (created if
+    absent), each atomically.
 
     Parameters
     ----------
