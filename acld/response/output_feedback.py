@@ -7,7 +7,8 @@ sensors, ``f`` the tip force); controller ``xc' = Ac xc + Bc y``, ``v = Cc xc + 
 voltages are ``v = E (Dc C x + Cc xc + Dc d_f f)``, and the loop on ``[x; xc]`` is
 :func:`acld.control.closedloop.feedback_matrix` driven by ``f`` through
 ``[b_f + B_v E Dc d_f; Bc (d_f + D_v E Dc d_f)]``. The responses are exact at the samples
-(zero-order hold on ``f``, :func:`acld.response.simulate.zoh`), as the reduced model's are.
+(zero-order hold on ``f``, :func:`acld.response.simulate.zoh`, after balancing), as the
+reduced model's are.
 
 The release starts from the static deflection under the tip load with the controller off
 and its state zero (as :func:`acld.response.simulate.free_vibration` does on the reduced
@@ -47,6 +48,15 @@ def _loop_matrices(plant, controller, rows):
 
 
 def _run(a, b, c, d, x0, force, dt, n_voltages) -> Response:
+    # The state mixes m, m/s and GHM coordinates (condition number of A about 1e21 on
+    # structure 1): a diagonal similarity (LAPACK's balancing) first makes the step's
+    # exponential agree with one exponential over the whole span to 1e-13, against 1e-7
+    # unbalanced.
+    from scipy.linalg import matrix_balance
+
+    _, (scale, _) = matrix_balance(a, permute=False, separate=True)
+    a = a / scale[:, None] * scale[None, :]
+    b, c, x0 = b / scale, c * scale[None, :], x0 / scale
     ad, bd = zoh(a, b[:, None], dt)
     x = x0.copy()
     out = np.empty((force.size, c.shape[0]))
