@@ -33,13 +33,20 @@ def check_arguments(args: argparse.Namespace) -> None:
     acld.errors.AcldError
         Naming the option and the rule (``--seed: must be >= 0 (got -1)``).
     """
-    from acld import checks
-    from acld.io.files import check_output_path
-
     given = vars(args)
 
     def has(name):
         return given.get(name) is not None
+
+    _check_sizes(args, has)
+    _check_weights_and_times(args, has)
+    _check_outputs(args, has)
+
+
+def _check_sizes(args, has) -> None:
+    """The counts and tolerances of the work: modes, condensation, seeds, workers, the
+    tuners' budgets and bounds."""
+    from acld import checks
 
     if has("modes"):
         checks.integer("--modes", args.modes, minimum=1)
@@ -64,6 +71,12 @@ def check_arguments(args: argparse.Namespace) -> None:
         lower, upper = (checks.number("--bounds", v, positive=True) for v in args.bounds)
         if upper <= lower:
             raise ModelError(f"--bounds: empty range, lower {lower:g} >= upper {upper:g}")
+
+
+def _check_weights_and_times(args, has) -> None:
+    """``--q``, ``--r``, ``--tip-load`` and the simulated time (``--dt``, ``--duration``)."""
+    from acld import checks
+
     if has("r"):
         if isinstance(args.r, str):  # lqr: one R per voltage
             weight_values(args.r, "--r", positive=True)
@@ -84,6 +97,12 @@ def check_arguments(args: argparse.Namespace) -> None:
             raise ModelError(f"--duration: at most {MAX_SIMULATION_SAMPLES * dt:g} s "
                              f"({MAX_SIMULATION_SAMPLES} samples of {dt:g} s; "
                              f"got {duration:g} s)")
+
+
+def _check_outputs(args, has) -> None:
+    """Every output path: writable, of its kind, and no two the same file."""
+    from acld.io.files import check_output_path
+
     kind = OUTPUT_KINDS.get(args.command)
     outputs = {}
     if kind == "folder":  # the command checks the folder itself, before its work

@@ -61,31 +61,11 @@ def run(args) -> int:
     int
         The exit code (0; errors raise :class:`acld.errors.AcldError`).
     """
-    from acld import build_model, full_modes
-    from acld.reduce.condense import condense_dissipation_coordinates
+    from acld import build_model
 
     name, config = load_beam(args)
     model = build_model(config, backend=args.backend)
-    reference = full_modes(model, args.modes, keep_internal=args.keep_internal_modes)
-    extra = {}
-    if args.model == "condensed":
-        condensed = condense_dissipation_coordinates(model, n_modes=args.modes, tol=args.tol,
-                                                     max_iterations=args.max_iterations,
-                                                     reference=reference)
-        modes = condensed.modes.first(args.modes)
-        extra = {"iterations": condensed.iterations,
-                 "frequency_error": condensed.frequency_error,
-                 "damping_error": condensed.damping_error,
-                 "guyan_frequency_error": condensed.guyan.frequency_error,
-                 "guyan_damping_error": condensed.guyan.damping_error}
-        n_states = 2 * model.n_physical
-        what = (f"condensed model, {model.n_physical} physical DOFs "
-                f"({condensed.iterations} iterations of Eq. 26)")
-    else:
-        modes = reference.first(args.modes)
-        n_states = 2 * model.n_total
-        what = (f"full GHM model, {model.n_physical} physical DOFs + "
-                f"{model.n_dissipation} dissipation coordinates")
+    modes, n_states, what, extra = _modes(args, model)
     if args.json:
         print_json({
             "config": name, "model": args.model, "n_states": n_states,
@@ -102,6 +82,36 @@ def run(args) -> int:
             **extra,
         })
         return 0
+    _print_text(name, what, config, model, modes, extra)
+    return 0
+
+
+def _modes(args, model) -> tuple:
+    """The modes of the full or the condensed model, its state count, what it is (for
+    the text) and the condensation's figures (empty for the full model)."""
+    from acld import full_modes
+    from acld.reduce.condense import condense_dissipation_coordinates
+
+    reference = full_modes(model, args.modes, keep_internal=args.keep_internal_modes)
+    if args.model != "condensed":
+        return (reference.first(args.modes), 2 * model.n_total,
+                f"full GHM model, {model.n_physical} physical DOFs + "
+                f"{model.n_dissipation} dissipation coordinates", {})
+    condensed = condense_dissipation_coordinates(model, n_modes=args.modes, tol=args.tol,
+                                                 max_iterations=args.max_iterations,
+                                                 reference=reference)
+    extra = {"iterations": condensed.iterations,
+             "frequency_error": condensed.frequency_error,
+             "damping_error": condensed.damping_error,
+             "guyan_frequency_error": condensed.guyan.frequency_error,
+             "guyan_damping_error": condensed.guyan.damping_error}
+    return (condensed.modes.first(args.modes), 2 * model.n_physical,
+            f"condensed model, {model.n_physical} physical DOFs "
+            f"({condensed.iterations} iterations of Eq. 26)", extra)
+
+
+def _print_text(name, what, config, model, modes, extra) -> None:
+    """The text output."""
     print(f"{name}: {what}")
     print(supports_line(config, model))
     print(f"{'mode':>4}  {'frequency (Hz)':>15}  {'damping ratio (%)':>18}")
@@ -121,4 +131,3 @@ def run(args) -> int:
               f"{extra['frequency_error']:.2e}, damping ratio {extra['damping_error']:.2e} "
               f"(static start: {extra['guyan_frequency_error']:.2e}, "
               f"{extra['guyan_damping_error']:.2e})")
-    return 0

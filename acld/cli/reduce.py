@@ -73,10 +73,27 @@ def run(args) -> int:
     int
         The exit code (0; errors raise :class:`acld.errors.AcldError`).
     """
-    from acld import reduce_model
-    from acld.io.model import save_by_suffix
-    from acld.errors import ModelError
     from acld.reduce.controllability import check_controllability
+
+    name, red = _reduce(args)
+    model = red.reduced
+    report = check_controllability(model)
+    discrete = (model.to_discrete(args.sample_rate) if args.sample_rate is not None
+                else None)
+    _write(args, red, name, discrete)
+    summary = _summary(args, name, red, report, discrete)
+    if args.json:
+        print_json(summary)
+    else:
+        _print_text(args, name, red, report, discrete, summary)
+    _warnings(args, model, report, discrete)
+    return 0
+
+
+def _reduce(args) -> tuple:
+    """The beam's name and its reduction, the output spec checked first."""
+    from acld import reduce_model
+    from acld.errors import ModelError
     from acld.reduce.outputs import split_spec
 
     # Output paths were checked before the work (check_arguments); the model's format
@@ -96,23 +113,30 @@ def run(args) -> int:
                            outputs=outputs)
     except ModelError as exc:
         raise ModelError(f"--{exc}") if str(exc).startswith("outputs: ") else exc from None
-    model = red.reduced
-    report = check_controllability(model)
-    discrete = (model.to_discrete(args.sample_rate) if args.sample_rate is not None
-                else None)
-    # The figure first (it is the likelier to fail, e.g. the plotting backend), then the
-    # model; if the model cannot be written either, the new figure goes too: a failed
-    # command leaves neither of its outputs.
+    return name, red
+
+
+def _write(args, red, name, discrete) -> None:
+    """``--bode`` and ``--output``: the figure first (it is the likelier to fail, e.g. the
+    plotting backend), then the model; if the model cannot be written either, the new
+    figure goes too: a failed command leaves neither of its outputs."""
+    from acld.io.model import save_by_suffix
+
     if args.bode is not None:
         bode_figure(red, args.bode, name)
     if args.output is not None:
         try:
-            save_by_suffix(model, args.output, discrete=discrete)
+            save_by_suffix(red.reduced, args.output, discrete=discrete)
         except BaseException:
             if args.bode is not None:
                 Path(args.bode).unlink(missing_ok=True)
             raise
-    summary = {
+
+
+def _summary(args, name, red, report, discrete) -> dict:
+    """The ``--json`` object."""
+    model = red.reduced
+    return {
         "config": name, "output": args.output,
         "n_states": model.a.shape[0], "frequencies_hz": model.frequencies_hz,
         "outputs": list(model.output_names), "output_units": list(model.output_units),
@@ -130,32 +154,37 @@ def run(args) -> int:
         "rigid_body_modes": model.metadata["rigid_body_modes"],
         "discrete": _discrete_summary(discrete),
     }
-    if args.json:
-        print_json(summary)
-    else:
-        c = summary["condensation"]
-        print(f"{name}: {model.n_modes}-mode model, {model.a.shape[0]} states "
-              f"({red.method} reduction, {model.normalisation} normalisation, "
-              f"correction {args.correction})")
-        print(f"outputs: {', '.join(model.output_names)}")
-        if summary["rigid_body_modes"]:
-            print(f"rigid-body modes (not in the model, 0 Hz): "
-                  f"{', '.join(summary['rigid_body_modes'])}")
-        if c is not None:
-            print(f"condensation: {c['iterations']} iterations, retained-mode errors "
-                  f"{c['frequency_error']:.2e} (frequency), {c['damping_error']:.2e} "
-                  f"(damping)")
-        for skipped in summary["skipped_internal_modes"]:
-            print(f"  skipped GHM-internal mode: {skipped['frequency_hz']:.4g} Hz, damping "
-                  f"{100 * skipped['damping_ratio']:.1f}% (physical energy share "
-                  f"{skipped['physical_share']:.2e})")
-        for i, (f, z, g) in enumerate(zip(model.frequencies_hz, model.damping_ratios,
-                                          report.gramian), 1):
-            print(f"  mode {i}: {f:10.3f} Hz  damping {100 * z:8.4f}%  gramian {g:.3e}")
-        if args.output is not None:
-            print(f"wrote {args.output}" + ("" if discrete is None else
-                  f" (with Ad, Bd: zero-order hold at {discrete.sample_rate_hz:g} Hz, "
-                  f"dt = {discrete.dt:g} s)"))
+
+
+def _print_text(args, name, red, report, discrete, summary) -> None:
+    """The text output."""
+    model, c = red.reduced, summary["condensation"]
+    print(f"{name}: {model.n_modes}-mode model, {model.a.shape[0]} states "
+          f"({red.method} reduction, {model.normalisation} normalisation, "
+          f"correction {args.correction})")
+    print(f"outputs: {', '.join(model.output_names)}")
+    if summary["rigid_body_modes"]:
+        print(f"rigid-body modes (not in the model, 0 Hz): "
+              f"{', '.join(summary['rigid_body_modes'])}")
+    if c is not None:
+        print(f"condensation: {c['iterations']} iterations, retained-mode errors "
+              f"{c['frequency_error']:.2e} (frequency), {c['damping_error']:.2e} "
+              f"(damping)")
+    for skipped in summary["skipped_internal_modes"]:
+        print(f"  skipped GHM-internal mode: {skipped['frequency_hz']:.4g} Hz, damping "
+              f"{100 * skipped['damping_ratio']:.1f}% (physical energy share "
+              f"{skipped['physical_share']:.2e})")
+    for i, (f, z, g) in enumerate(zip(model.frequencies_hz, model.damping_ratios,
+                                      report.gramian), 1):
+        print(f"  mode {i}: {f:10.3f} Hz  damping {100 * z:8.4f}%  gramian {g:.3e}")
+    if args.output is not None:
+        print(f"wrote {args.output}" + ("" if discrete is None else
+              f" (with Ad, Bd: zero-order hold at {discrete.sample_rate_hz:g} Hz, "
+              f"dt = {discrete.dt:g} s)"))
+
+
+def _warnings(args, model, report, discrete) -> None:
+    """Aliasing of the sampled model; modes the voltage cannot reach or the output see."""
     if discrete is not None and args.sample_rate < 2 * float(model.frequencies_hz.max()):
         print(f"acld: warning: --sample-rate {args.sample_rate:g} Hz is below twice the "
               f"highest retained mode ({model.frequencies_hz.max():.4g} Hz): that mode "
@@ -165,7 +194,6 @@ def run(args) -> int:
         if modes:
             print(f"acld: warning: retained mode(s) {', '.join(map(str, modes))} {kind} "
                   f"from the piezo voltage", file=sys.stderr)
-    return 0
 
 
 def _check_sample_rate(args) -> None:

@@ -79,15 +79,9 @@ def run(args) -> int:
     import numpy as np
 
     from acld.control.objectives import make_problem
+    from acld.control.tune import weights_document
     from acld.io.weights import save_weights
     from acld.response.simulate import release_peak_voltages
-    from acld.control.tune import (
-        PSOSettings,
-        default_workers,
-        pso,
-        tune_casadi,
-        weights_document,
-    )
 
     name, config = load_beam(args)
     model = reduce_model(config, n_modes=args.modes, method=args.reduction, tol=args.tol,
@@ -96,16 +90,7 @@ def run(args) -> int:
     require_controllable(model, args)  # tuning weights the piezo cannot act on is moot
     problem = make_problem(model, args.objective, bounds=tuple(args.bounds),
                            initial=args.initial)
-    settings = PSOSettings(particles=args.particles, iterations=args.iterations)
-    progress = show_progress(args)
-    runs = {}
-    if args.method in ("pso", "both"):
-        workers = default_workers() if args.workers is None else args.workers
-        runs["pso"] = pso(problem, settings, seed=args.seed, workers=workers,
-                          progress=progress)
-    if args.method in ("casadi", "both"):
-        runs["casadi"] = tune_casadi(problem, max_evaluations=args.evaluations, seed=args.seed,
-                                     progress=progress)
+    runs = _tune(args, problem)
     if args.output:
         best = min(runs.values(), key=lambda r: r.value)
         save_weights(args.output, weights_document(best, problem, model))
@@ -120,6 +105,29 @@ def run(args) -> int:
                for k, r in runs.items()}
         print_json(out[args.method] if args.method != "both" else out)
         return 0
+    _print_text(args, name, problem, runs, peaks)
+    return 0
+
+
+def _tune(args, problem) -> dict:
+    """The runs of ``--method``: method name -> :class:`acld.control.tune.TuningResult`."""
+    from acld.control.tune import PSOSettings, default_workers, pso, tune_casadi
+
+    settings = PSOSettings(particles=args.particles, iterations=args.iterations)
+    progress = show_progress(args)
+    runs = {}
+    if args.method in ("pso", "both"):
+        workers = default_workers() if args.workers is None else args.workers
+        runs["pso"] = pso(problem, settings, seed=args.seed, workers=workers,
+                          progress=progress)
+    if args.method in ("casadi", "both"):
+        runs["casadi"] = tune_casadi(problem, max_evaluations=args.evaluations, seed=args.seed,
+                                     progress=progress)
+    return runs
+
+
+def _print_text(args, name, problem, runs, peaks) -> None:
+    """The text output."""
     print(f"{name}: tuning Q1..Q{problem.n_states} and R1..R{problem.n_voltages}, objective "
           f"{args.objective} ({args.initial}), bounds {args.bounds[0]:g}..{args.bounds[1]:g}")
     for label, r in runs.items():
@@ -136,4 +144,3 @@ def run(args) -> int:
               f"{', '.join(f'{v:g}' for v in problem.voltage_limits_v)} V)")
     if args.output:
         print(f"wrote {args.output}")
-    return 0
