@@ -21,7 +21,8 @@ from acld.cli.options import (
 
 #: One line of ``acld --help``.
 HELP = ("output feedback by a control law (lqg, hinf, ppf), closed on the full GHM model "
-        "at nominal and scaled VEM moduli; writes the controller (.npz) only if stable")
+        "at nominal and scaled VEM moduli; writes the controller (.npz), and with --plot DIR "
+        "its figures on the full model, only if stable")
 #: What ``--output`` names (see :func:`acld.cli.checks.check_arguments`).
 OUTPUT_KIND = (".npz",)
 
@@ -56,7 +57,7 @@ def law_arguments(p, sensor_choices=None) -> None:
                             f"{v:g} for {k}" for k, v in DEFAULT_SENSOR_NOISE.items()))
     p.add_argument("--process-noise", type=float, default=DEFAULT_PROCESS_NOISE,
                    help="lqg: tip force noise, two-sided spectral density (N/sqrt(Hz))")
-    lq_weight_arguments(p)
+    lq_weight_arguments(p, law="lqg")
     p.add_argument("--method", choices=METHODS, default=library_default(design_lqg, "method"),
                    help="lqg: Riccati solver")
     p.add_argument("--rolloff", default=str(library_default(design_lqg, "rolloff")),

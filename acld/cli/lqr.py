@@ -1,5 +1,5 @@
-"""``acld lqr``: LQR on the reduced model, its closed-loop figures and, with ``--plot``,
-its figures."""
+"""``acld lqr``: LQR on the reduced model, its loop checked on the full model and, with
+``--plot``, its figures."""
 
 from __future__ import annotations
 

@@ -35,7 +35,8 @@ def arguments(p) -> None:
     design = objectives("design")
 
     design_arguments(p, "KEY=LOW:HIGH, KEY a dotted key of a number (patches.0.start, "
-                         "patches.0.length, patches.0.piezo.thickness, ...); several: a box")
+                         "patches.0.length, patches.0.piezo.thickness, ...); several: a box",
+                     (f"default {DEFAULT_Q:g}", f"default {DEFAULT_R:g}"))
     p.add_argument("--objective", required=True, choices=tuple(design),
                    help="; ".join(f"{o.name}: {o.description}" for o in design.values())
                    + f" (fixed weights default to Q = {DEFAULT_Q:g}, R = {DEFAULT_R:g})")

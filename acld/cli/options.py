@@ -257,7 +257,9 @@ WEIGHTS_HELP = ('read q and r from a weights file (.json): one of `acld tune --o
                 '{"q": number or list, "r": number or list}; instead of --q, --r')
 
 
-def lq_weight_arguments(p, per_patch_r: bool = True, defaults: bool = True) -> None:
+def lq_weight_arguments(p, per_patch_r: bool = True,
+                        defaults: tuple = ("default 1", f"default {LQR_R:g}"),
+                        law: str = "") -> None:
     """``--q``, ``--r`` and ``--weights``: the LQR weights of every command that designs
     one (lqr, control, lqg, sweep, optimise).
 
@@ -269,28 +271,29 @@ def lq_weight_arguments(p, per_patch_r: bool = True, defaults: bool = True) -> N
         ``--r`` takes one value or one per patch (a string, checked against the model);
         ``False``: one number for every patch (a design study, whose patch count is
         known only per design; one per patch through ``--weights``).
-    defaults : bool
-        Say the defaults of ``acld lqr`` (Q = 1, R = :data:`LQR_R`) in the help; a
-        design study states its own.
+    defaults : tuple of str
+        What the help says of the defaults of ``--q`` and ``--r`` (those of ``acld
+        lqr``, Q = 1 and R = :data:`LQR_R`, unless a command states its own).
+    law : str
+        The law the weights belong to, for the help (``"lqg"`` in ``acld control``).
     """
     from acld.reduce.truncate import REFERENCE_VOLTAGE_V
 
-    q_default = "; default 1" if defaults else ""
-    r_default = f"; default {LQR_R:g}" if defaults else ""
+    who = f"{law}: " if law else ""
     p.add_argument("--q", default=None,
-                   help=f"LQR Q diagonal on the scaled modal states: one value or one per "
-                        f"state (-, >= 0{q_default})")
+                   help=f"{who}LQR Q diagonal on the scaled modal states: one value or one "
+                        f"per state (-, >= 0; {defaults[0]})")
     if per_patch_r:
         p.add_argument("--r", default=None,
-                       help=f"LQR R diagonal: weight of each patch voltage in units of V_ref "
-                            f"= {REFERENCE_VOLTAGE_V:g} V, one value or one per patch "
-                            f"(-, > 0{r_default})")
+                       help=f"{who}LQR R diagonal: weight of each patch voltage in units of "
+                            f"V_ref = {REFERENCE_VOLTAGE_V:g} V, one value or one per patch "
+                            f"(-, > 0; {defaults[1]})")
     else:
         p.add_argument("--r", type=float, default=None,
-                       help=f"LQR R: weight of every patch voltage in units of V_ref = "
-                            f"{REFERENCE_VOLTAGE_V:g} V, one value (-, > 0{r_default}; one "
-                            f"per patch: --weights)")
-    p.add_argument("--weights", default=None, help=WEIGHTS_HELP)
+                       help=f"{who}LQR R: weight of every patch voltage in units of V_ref = "
+                            f"{REFERENCE_VOLTAGE_V:g} V, one value (-, > 0; {defaults[1]}; "
+                            f"one per patch: --weights)")
+    p.add_argument("--weights", default=None, help=who + WEIGHTS_HELP)
 
 
 #: Simulated time (s) of the responses of ``acld lqr`` and of ``acld control --plot``. A
@@ -449,7 +452,7 @@ def warn_unstable(check) -> None:
         print(f"acld: warning: {check.summary}", file=sys.stderr)
 
 
-def design_arguments(p, vary_help: str) -> None:
+def design_arguments(p, vary_help: str, weight_defaults: tuple) -> None:
     """What ``sweep`` and ``optimise`` share: the beam, the varied keys, the LQR weights.
 
     Parameters
@@ -458,13 +461,15 @@ def design_arguments(p, vary_help: str) -> None:
         The command's parser.
     vary_help : str
         The help of ``--vary``.
+    weight_defaults : tuple of str
+        What the help says of the defaults of ``--q`` and ``--r``.
     """
     from acld.study.point import make_settings
 
     model_arguments(p)
     p.add_argument("--vary", action="append", required=True, help=vary_help)
     modes_argument(p, "modes per design")
-    lq_weight_arguments(p, per_patch_r=False, defaults=False)
+    lq_weight_arguments(p, per_patch_r=False, defaults=weight_defaults)
     p.add_argument("--release-deflection", type=float,
                    default=library_default(make_settings, "release_deflection_m"),
                    help="tip deflection (at the load position) held by a load there and "

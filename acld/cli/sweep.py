@@ -28,7 +28,9 @@ def arguments(p) -> None:
     """
     design_arguments(p, "KEY=START:STOP:NUM (NUM evenly spaced values) or KEY=v1,v2,...; "
                          "KEY a dotted key (patches.0.start, beam.thickness, ...); "
-                         "several make a full grid, the last varying fastest")
+                         "several make a full grid, the last varying fastest",
+                     ("give it with --r; neither: no controller, the open-loop modes only",
+                      "give it with --q"))
     p.add_argument("--output", "--out", dest="output", required=True,
                    help="the table (.csv); a table of the same sweep is resumed")
     p.add_argument("--workers", type=int, default=None,
