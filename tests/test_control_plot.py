@@ -183,3 +183,21 @@ def test_two_patch_plot_shows_singular_values_and_both_ratings(tmp_path, capsys)
 def test_every_law_plots_on_structure1(tmp_path, capsys, law):
     out = _control(tmp_path, capsys, ["--paper", "structure1"], law, LAWS[law], law)
     _written(out, tmp_path / law)
+
+
+def test_a_rank_one_mimo_loop_names_its_zero_singular_value():
+    from acld.io.loop_figures import loop_figure
+
+    # L(i w) = u(w) v^T with two voltages and one sensor: rank 1 by construction, so
+    # sigma_2 is rounding and is named as zero instead of drawn.
+    f = np.logspace(0, 3, 50)
+    u = (1.0 / (1.0 + 1j * f / 30.0))[:, None, None] * np.array([[1.0], [0.5]])[None]
+    loop = u @ np.array([[[0.3, -0.2]]])
+    fig = loop_figure(f, loop, ["voltage patch 0 (V)", "voltage patch 1 (V)"], "rank one")
+    text = _texts(fig)
+    assert "sigma_1(L)" in text and "sigma_2(L) = 0 (L has rank 1)" in text
+    drawn = [line for line in fig.axes[0].get_lines() if line.get_xdata().size]
+    assert len(drawn) == 2  # sigma_1 and sigma_min(I + L)
+    # sigma_1 of u v^T is |u| |v| (the outer product's only singular value).
+    expected = np.linalg.norm(u[:, :, 0], axis=1) * np.hypot(0.3, 0.2)
+    assert np.allclose(drawn[0].get_ydata(), expected, rtol=1e-12)

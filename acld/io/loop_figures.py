@@ -198,8 +198,16 @@ def loop_figure(frequencies_hz, loop, names, title: str, formula: str = "K (sI -
         fig, ax = plt.subplots(figsize=(7.5, 4.5))
         sv = np.linalg.svd(loop, compute_uv=False)
         rd = np.linalg.svd(np.eye(m) + loop, compute_uv=False)
+        # A loop through fewer sensors than voltages has rank below m: its last singular
+        # values are rounding (1e-18 of the first), named as zero instead of drawn.
+        floor = 1e-10 * float(sv[:, 0].max())
+        rank = int(np.count_nonzero((sv > floor).any(axis=0)))
         for i in range(m):
-            ax.loglog(frequencies_hz, sv[:, i], lw=1.2, label=f"sigma_{i + 1}(L)")
+            if i < rank:
+                ax.loglog(frequencies_hz, np.where(sv[:, i] > floor, sv[:, i], np.nan),
+                          lw=1.2, label=f"sigma_{i + 1}(L)")
+            else:
+                ax.plot([], [], " ", label=f"sigma_{i + 1}(L) = 0 (L has rank {rank})")
         ax.loglog(frequencies_hz, rd[:, -1], "k--", lw=1.0, label="sigma_min(I + L)")
         ax.set_xlabel("frequency (Hz)")
         ax.set_ylabel("singular value (-)")
