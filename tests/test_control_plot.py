@@ -21,6 +21,7 @@ from acld.io.loop_figures import LQR_FIGURES, control_figures, output_loop_respo
 from acld.reduce.statespace import full_state_space
 from acld.response.output_feedback import loop_responses, tip_force_for_deflection
 from tests.beams import TWO_PATCH_TOML
+from tests.test_plots import _texts
 
 ct = pytest.importorskip("control")
 
@@ -37,16 +38,6 @@ def _control(tmp_path, capsys, beam: list, law: str, extra: list, folder: str) -
     out = capsys.readouterr().out
     assert rc == 0
     return json.loads(out)
-
-
-def _texts(fig) -> str:
-    parts = [fig._suptitle.get_text() if fig._suptitle else ""]
-    for ax in fig.axes:
-        parts += [ax.get_title(), ax.get_xlabel(), ax.get_ylabel()]
-        legend = ax.get_legend()
-        if legend is not None:
-            parts += [t.get_text() for t in legend.get_texts()]
-    return " | ".join(parts)
 
 
 def _loop_of(config, controller_file, duration=0.3):

@@ -71,13 +71,14 @@ def test_bar_draws_an_eta_on_a_terminal_only():
     assert not bar.drawn and piped.getvalue() == ""
 
 
-def test_bar_disabled_draws_nothing_on_a_terminal():
+def test_bar_disabled_or_with_nothing_to_do_draws_nothing_on_a_terminal():
     master, slave = _terminal()
     try:
         with open(slave, "w", closefd=False) as tty:
-            with Progress(3, "quiet", enabled=False, stream=tty) as bar:
-                bar.update(3)
-            assert not bar.drawn
+            for enabled, total in ((False, 3), (True, 0)):
+                with Progress(total, "quiet", enabled=enabled, stream=tty) as bar:
+                    bar.update(3)
+                assert not bar.drawn
             tty.write("end\n")
             tty.flush()
             drawn = _drain(master).decode(errors="replace")
@@ -183,20 +184,3 @@ def test_a_resumed_run_starts_its_bar_at_the_steps_already_done():
         os.close(master)
         os.close(slave)
     assert "7/10" in drawn  # the first frame counts the rows read back
-
-
-def test_nothing_is_drawn_off_a_terminal_or_for_nothing_to_do():
-    master, slave = _terminal()
-    try:
-        with open(slave, "w", closefd=False) as tty:
-            for stream, total in ((io.StringIO(), 3), (tty, 0)):
-                with Progress(total, "x", stream=stream) as bar:
-                    bar.update(1)
-                assert not bar.drawn
-            tty.write("end\n")
-            tty.flush()
-            drawn = _drain(master).decode(errors="replace")
-    finally:
-        os.close(master)
-        os.close(slave)
-    assert drawn.strip() == "end"

@@ -176,8 +176,7 @@ def pso(problem: TuningProblem, settings: PSOSettings = PSOSettings(), seed: int
     v = np.zeros((n, dim))
     vmax = hi - lo
     start = time.perf_counter()
-    bar = Progress(settings.iterations, f"PSO {problem.objective}", enabled=progress,
-                   unit="iteration")
+    bar = Progress(settings.iterations, f"PSO {problem.objective}", progress, "iteration")
     own_pool = (WorkerPool(workers, _receive_problem, (problem,))
                 if pool is None and workers > 1 else None)
     evaluations = 0
