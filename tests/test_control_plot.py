@@ -77,6 +77,8 @@ def test_lqg_plot_on_structure1_writes_labelled_figures(tmp_path, capsys):
     assert "tip load applied at t = 0" in _texts(figs["tip_load.png"])
     phase = figs["loop.png"].axes[1].get_lines()[0].get_ydata()
     assert -270 < phase[0] <= 90  # the one phase rule of every Bode figure
+    drawn = figs["voltages.png"].axes[0].get_lines()[0].get_ydata()
+    assert out["release_peak_voltages_v"] == pytest.approx([np.abs(drawn).max()], rel=1e-12)
 
 
 def test_responses_match_python_control_interconnect(tmp_path, capsys):

@@ -191,15 +191,18 @@ def run_law(args, law_name: str) -> int:
     verification = _verify(args, red, ctrl, config, scales)
     # The figures are built before anything is written, and written only with the
     # controller: a refused controller writes no figure.
-    figures = _figures(args, red, ctrl, name, law_name) if args.plot is not None else None
+    figures, peaks = (_figures(args, red, ctrl, name, law_name) if args.plot is not None
+                      else (None, None))
     save_controller(ctrl, output)
     if figures is not None:
         from acld.io.loop_figures import write_lqr_figures
 
         figures = [str(p) for p in write_lqr_figures(figures, args.plot)]
+        _warn_ratings(config, red.reduced, peaks)
     result = _result(name, output, law_name, red.reduced, n_modes, ctrl, verification,
                      options)
-    result["figures"] = figures
+    result.update(figures=figures,
+                  release_peak_voltages_v=None if peaks is None else peaks.tolist())
     if args.json:
         print_json(result)
         return 0
@@ -266,9 +269,10 @@ def _verify(args, red, ctrl, config, scales):
     return verification
 
 
-def _figures(args, red, ctrl, name, law_name) -> dict:
+def _figures(args, red, ctrl, name, law_name) -> tuple:
     """``--plot DIR``: the figures of the controller closed on the nominal full GHM model
-    (:func:`acld.io.loop_figures.control_figures`), built, not written."""
+    (:func:`acld.io.loop_figures.control_figures`), built, not written, and each patch's
+    peak voltage (V) after the release."""
     from acld.control.objectives import RELEASE_DISPLACEMENT_M
     from acld.control.verify import controller_sensors
     from acld.io.loop_figures import control_figures
@@ -280,7 +284,17 @@ def _figures(args, red, ctrl, name, law_name) -> dict:
     plant = full_state_space(red.full, outputs=outputs)
     load = tip_force_for_deflection(plant, RELEASE_DISPLACEMENT_M)
     responses = loop_responses(plant, ctrl, sensors, load, args.duration)
-    return control_figures(red, plant, ctrl, sensors, responses, name, law_name)
+    peaks = abs(responses["release_closed"].voltages_v).max(axis=0)
+    return control_figures(red, plant, ctrl, sensors, responses, name, law_name), peaks
+
+
+def _warn_ratings(config, model, peaks) -> None:
+    """One warning line per patch whose simulated peak voltage exceeds its rating."""
+    for i, (peak, rating) in enumerate(zip(peaks, model.voltage_ratings_v)):
+        if peak > rating:
+            print(f"acld: warning: patch {config.voltage_patches[i]} peak voltage "
+                  f"{peak:.0f} V after the release (full model, --plot) exceeds its rating "
+                  f"{rating:g} V", file=sys.stderr)
 
 
 class _Regulated:
@@ -383,4 +397,10 @@ def _print_text(name, result, verification, ctrl, model, n_modes) -> None:
               f"{case.check.max_real_part:.4g} 1/s")
     print(f"wrote {result['output']}")
     if result["figures"]:
+        from acld.model.config import RELEASE_DISPLACEMENT_M
+
+        peaks = ", ".join(f"{v:.0f}" for v in result["release_peak_voltages_v"])
+        ratings = ", ".join(f"{v:g}" for v in model.voltage_ratings_v)
+        print(f"after a {1e3 * RELEASE_DISPLACEMENT_M:g} mm release on the full model: peak "
+              f"voltage {peaks} V (ratings {ratings} V)")
         print(f"figures: {', '.join(result['figures'])}")
