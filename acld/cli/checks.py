@@ -13,8 +13,8 @@ from acld.cli.options import (
     MAX_PSO_PARTICLES,
     MAX_SIMULATION_SAMPLES,
     library_default,
-    weight_values,
 )
+from acld.cli.weight_options import weight_values
 from acld.errors import ModelError
 
 

@@ -9,8 +9,6 @@ from acld.cli.options import (
     json_argument,
     library_default,
     load_beam,
-    lq_weight_arguments,
-    lq_weights,
     model_arguments,
     modes_argument,
     plot_arguments,
@@ -18,6 +16,7 @@ from acld.cli.options import (
     reduction_arguments,
     require_controllable,
 )
+from acld.cli.weight_options import lq_weight_arguments, lq_weights
 
 #: One line of ``acld --help``.
 HELP = ("output feedback by a control law (lqg, hinf, ppf), closed on the full GHM model "

@@ -11,8 +11,6 @@ from acld.cli.options import (
     json_argument,
     library_default,
     load_beam,
-    lq_weight_arguments,
-    lq_weights,
     model_arguments,
     modes_argument,
     plot_arguments,
@@ -20,6 +18,7 @@ from acld.cli.options import (
     reduction_arguments,
     require_controllable,
 )
+from acld.cli.weight_options import lq_weight_arguments, lq_weights
 
 #: Simulated time of ``acld lqr`` (s): :data:`acld.cli.options.RESPONSE_DURATION_S`.
 LQR_DURATION_S = RESPONSE_DURATION_S
