@@ -184,3 +184,16 @@ def test_a_resumed_run_starts_its_bar_at_the_steps_already_done():
         os.close(master)
         os.close(slave)
     assert "7/10" in drawn  # the first frame counts the rows read back
+
+
+@pytest.mark.slow  # a Dask cluster: `make test-slow`
+def test_sweep_on_a_dask_cluster_draws_the_same_bar(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        args = [a for a in _sweep(tmp_path) if a not in ("--workers", "1")]
+        rc, out, err = _run_with_stderr_on_a_terminal(
+            args + ["--scheduler", cluster.scheduler_address])
+    assert rc == 0, err
+    frames = [f for f in err.split("\r") if "sweep:" in f and "point" in f]
+    assert any(ETA.search(f) for f in frames), frames[-3:]
