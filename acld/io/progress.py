@@ -1,13 +1,14 @@
 """Progress of long work: one bar with an ETA on stderr when it is a terminal.
 
-The one progress bar of every long command (``tune``'s swarm and CasADi budget, ``sweep``'s
-points on local workers or a Dask cluster, ``optimise``'s generations, ``fit-ghm``'s starts,
-``reproduce``'s stages). ``Progress`` wraps `tqdm <https://tqdm.github.io>`_ (elapsed time, rate and ETA, redrawn
-at most ten times a second) behind three calls, so that every long command draws the same
-bar and a test can drive it: ``update(n)``, ``set(done)`` and ``close()`` (or use it as a
-context manager). Nothing is drawn when stderr is not a terminal (a pipe, a file, a CI
-log) or when ``enabled`` is false (``--quiet``, ``--json``): the bar never reaches output
-that a program reads. tqdm is imported only when a bar is drawn.
+The one progress bar of every long command (``tune``'s swarm and CasADi budget,
+``sweep``'s points on local workers or a Dask cluster, ``optimise``'s generations,
+``fit-ghm``'s starts, ``reproduce``'s stages). ``Progress`` wraps `tqdm
+<https://tqdm.github.io>`_ (elapsed time, rate and ETA, redrawn at most ten times a
+second) behind three calls, so that every long command draws the same bar and a test can
+drive it: ``update(n)``, ``set(done)`` and ``close()`` (or use it as a context manager).
+Nothing is drawn when stderr is not a terminal (a pipe, a file, a CI log) or when
+``enabled`` is false (``--quiet``, ``--json``): the bar never reaches output that a
+program reads. tqdm is imported only when a bar is drawn.
 """
 
 from __future__ import annotations
