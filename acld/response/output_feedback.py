@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from acld.errors import ModelError
-from acld.response.simulate import Response, _check_time, zoh
+from acld.response.simulate import Response, zoh
 
 TIP = "tip_displacement"
 
@@ -116,7 +116,11 @@ def loop_responses(plant, controller, sensors, tip_force_n: float, duration: flo
         :class:`acld.response.simulate.Response` (states not kept: ``states`` has no
         columns; ``tip_velocity_m_s`` is the displacement's numerical derivative).
     """
-    n = _check_time(duration, dt)
+    if not (dt > 0 and np.isfinite(dt)):
+        raise ModelError(f"dt: must be positive, got {dt!r}")
+    if not (duration > dt and np.isfinite(duration)):
+        raise ModelError(f"duration: must exceed dt ({dt:g} s), got {duration!r}")
+    n = int(round(duration / dt)) + 1
     rows = [plant.output_row(s) for s in sensors]
     m = plant.n_voltages
     a_cl, b_cl, c_cl, d_cl = _loop_matrices(plant, controller, rows)
