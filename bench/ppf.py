@@ -8,7 +8,6 @@ the open loop's first ``|lambda|``, against the open loop's own first mode.
 
 from __future__ import annotations
 
-import time
 from importlib.resources import files
 
 import numpy as np
@@ -98,19 +97,23 @@ def ppf_study(n_beams: int = 30, seed: int = 0, **options) -> dict:
 
 def ppf_times() -> dict:
     """Design plus the full-model pole check, 100-element structure 1, 4 and 8 modes, one
-    target (the default) and two."""
+    target (the default) and two: the least of 3 runs each (:mod:`bench.timing`)."""
+    from .timing import min_and_spread
+
     toml = (files("acld.data") / "structure1.toml").read_text()
     config = acld.loads_config(toml.replace("elements = 8", "elements = 100"))
     figures = {}
     for n in (4, 8):
         reduction = acld.reduce_model(config, n, outputs="charge")
         for targets in ((1,), (1, 2)):
-            t0 = time.perf_counter()
-            controller = design_ppf(reduction, target_modes=targets)
-            t1 = time.perf_counter()
-            check_output_feedback(reduction, controller)
-            t2 = time.perf_counter()
+            def design():
+                return design_ppf(reduction, target_modes=targets)
+
+            def both():
+                return check_output_feedback(reduction, design())
+
             tag = f"{n}_modes_{len(targets)}_targets_100_elements_s"
-            figures[f"ppf_design_{tag}"] = t1 - t0
-            figures[f"ppf_design_and_full_check_{tag}"] = t2 - t0
+            figures[f"ppf_design_{tag}"] = min_and_spread(design, repeat=3, min_time=0.0)[0]
+            figures[f"ppf_design_and_full_check_{tag}"] = min_and_spread(
+                both, repeat=3, min_time=0.0)[0]
     return figures

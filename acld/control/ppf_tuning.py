@@ -138,7 +138,11 @@ def _local_damping(plant, ctrl, mu) -> float:
     of a local plant (:func:`_local_plant`) and the filters."""
     a, b, c, residual = plant
     ac, bc, cc, _ = ctrl
-    loop = np.block([[a, b @ cc], [bc @ c, ac + bc @ residual @ cc]])
+    n = a.shape[0]
+    # Filled in place: np.block cost a third of the tuning (about 500 loops a design).
+    loop = np.empty((n + ac.shape[0],) * 2, dtype=complex)
+    loop[:n, :n], loop[:n, n:] = a, b @ cc
+    loop[n:, :n], loop[n:, n:] = bc @ c, ac + bc @ residual @ cc
     lam = np.linalg.eigvals(loop)
     near = lam[(lam.imag > 0) & (np.abs(np.abs(lam) - abs(mu)) <= BAND * abs(mu))]
     if near.size == 0:
