@@ -14,7 +14,9 @@ import acld
 from acld.cli.main import main
 from acld.errors import ModelError
 from acld.generated.kernels import ghm_modulus
-from acld.study.ghm_fit import MAX_CSV_BYTES, _checked_data, _Problem, fit_ghm, read_modulus_csv
+from acld.io.modulus_data import MAX_CSV_BYTES, ModulusData
+from acld.study.ghm_fit import fit_ghm, read_modulus_csv
+from acld.study.ghm_problem import GHMProblem
 
 # Any warning (overflow, an optimiser's complaint) is a failure: the fit must be quiet.
 pytestmark = pytest.mark.filterwarnings("error")
@@ -52,7 +54,7 @@ def fit_of(g, **kwargs):
 def test_jacobian_matches_central_differences():
     # reference: central differences of the residual built on the generated modulus
     g = ghm_data(THREE_TERMS)
-    problem = _Problem(_checked_data(FREQUENCY_HZ, g.real, g.imag))
+    problem = GHMProblem(ModulusData(FREQUENCY_HZ, g.real, g.imag))
     x = np.concatenate([[np.log(1.1 * G_INF_PA)], np.log(THREE_TERMS * 0.9).ravel()])
     step = 1e-6
     numeric = np.column_stack([(problem.residual(x + step * e) - problem.residual(x - step * e))
@@ -295,7 +297,7 @@ GOOD_ROWS = "".join(f"{f},1e6,{2e5 * (1 + 0.1 * i)}\n" for i, f in enumerate([1,
     (HEADER + GOOD_ROWS, ["--terms", "2"], "terms: 2 terms have 7 parameters, more than "
                                            "the 5 data points"),
     (HEADER + GOOD_ROWS, ["--terms", "x"], "--terms: must be an integer from 1 to 6 or auto"),
-    (b"\xff\xfe" + HEADER.encode("utf-16-le"), [], "is not UTF-8 text"),
+    (b"\xff\xfe" + HEADER.encode("utf-16-le"), [], "not UTF-8 text (byte 0)"),
 ])
 def test_bad_files_give_one_line_errors(tmp_path, capsys, text, args, message):
     path = tmp_path / "bad.csv"
@@ -311,4 +313,4 @@ def test_a_huge_file_is_refused_before_it_is_read(tmp_path, capsys):
         f.truncate(MAX_CSV_BYTES + 1)
     assert main(["fit-ghm", str(path)]) == 2
     err = capsys.readouterr().err
-    assert "is too large" in err and err.count("\n") == 1
+    assert f"exceeds the {MAX_CSV_BYTES} byte limit" in err and err.count("\n") == 1

@@ -167,8 +167,8 @@ def test_materials_files_that_are_not_files(tmp_path, capsys):
     fifo = tmp_path / "fifo"
     os.mkfifo(fifo)
     for path, message in ((tmp_path / "missing.toml", "file not found"),
-                          (tmp_path, "is not a regular file"), (fifo, "is not a regular file"),
-                          (big, "is too large")):
+                          (tmp_path, "is a folder"), (fifo, "not a regular file"),
+                          (big, f"exceeds the {1 << 20} byte limit")):
         assert main(["modes", str(config), "--materials", str(path)]) == 2
         assert message in errors_of(capsys)
 
@@ -348,7 +348,7 @@ BAD_DATA = [
     ('data = "short.csv"\nterms = 2', r"patches\[0\]\.viscoelastic\.data \(.*short.csv\): "
                                       r"terms: 2 terms have 7 parameters"),
     ('data = 3', r"data: must be the path of a CSV modulus table"),
-    ('data = "."', "is not a regular file"),
+    ('data = "."', "is a folder, not a modulus table"),
 ]
 
 

@@ -156,9 +156,11 @@ def read_materials(path: str | Path) -> dict[str, Material]:
     ConfigError
         One line naming the file (and the material and key) and the rule broken.
     """
-    from acld.io.modulus_data import _read_bytes
+    from acld.io.reading import read_bytes
 
-    raw = _read_bytes(Path(path), MAX_MATERIALS_BYTES)
+    # An empty file is a valid TOML document without materials.
+    raw = read_bytes(Path(path), MAX_MATERIALS_BYTES, ConfigError, "a materials file",
+                     allow_empty=True)
     return parse_materials(_decode(raw, str(path)), str(path))
 
 

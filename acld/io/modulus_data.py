@@ -26,14 +26,15 @@ import io
 import json
 import math
 import os
-import stat
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from acld.errors import ConfigError
+from acld.errors import ConfigError, InputFileError
+from acld.io.reading import decode_text, read_bytes, read_text
 
+#: Largest CSV file read (bytes): measured modulus tables are a few kB.
 MAX_CSV_BYTES = 8 * 1024 * 1024
 #: Largest cache entry read (bytes): an entry is a few hundred bytes.
 MAX_CACHE_BYTES = 1 << 16
@@ -46,6 +47,31 @@ SHEAR = ("storage_modulus_pa", "loss_modulus_pa")
 EXTENSION = ("youngs_storage_modulus_pa", "youngs_loss_modulus_pa")
 #: Fits computed in this process (a cache hit does not count): evidence for the tests.
 fits_computed = 0
+
+
+@dataclass(frozen=True)
+class ModulusData:
+    """Measured complex shear modulus ``G* = G' + i G''`` at increasing frequencies (one
+    temperature): what :func:`acld.study.ghm_fit.fit_ghm` fits.
+
+    Parameters
+    ----------
+    frequency_hz : numpy.ndarray
+        Frequencies (Hz), positive and strictly increasing.
+    storage_pa : numpy.ndarray
+        Storage modulus ``G'`` (Pa), positive.
+    loss_pa : numpy.ndarray
+        Loss modulus ``G''`` (Pa), positive.
+    """
+
+    frequency_hz: np.ndarray
+    storage_pa: np.ndarray
+    loss_pa: np.ndarray
+
+    @property
+    def loss_factor(self) -> np.ndarray:
+        """Loss factor ``G'' / G'`` (-)."""
+        return self.loss_pa / self.storage_pa
 
 
 @dataclass(frozen=True)
@@ -90,31 +116,6 @@ class ModulusTable:
             return self.frequency_hz, self.storage_pa, self.loss_pa
         rows = self.temperature_c == temperature_c
         return self.frequency_hz[rows], self.storage_pa[rows], self.loss_pa[rows]
-
-
-def _read_bytes(path: Path, limit: int) -> bytes:
-    name = str(path)
-    try:
-        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)  # a FIFO does not block
-    except FileNotFoundError:
-        raise ConfigError(name, "file not found") from None
-    except OSError as exc:
-        raise ConfigError(name, f"cannot be read ({exc.strerror})") from None
-    try:
-        info = os.fstat(fd)
-        if not stat.S_ISREG(info.st_mode):
-            raise ConfigError(name, "is not a regular file")
-        if info.st_size > limit:
-            raise ConfigError(name, f"is too large ({info.st_size} bytes; at most {limit})")
-        with os.fdopen(fd, "rb", closefd=False) as f:
-            raw = f.read(limit + 1)
-    except OSError as exc:
-        raise ConfigError(name, f"cannot be read ({exc.strerror or exc})") from None
-    finally:
-        os.close(fd)
-    if len(raw) > limit:
-        raise ConfigError(name, f"is too large (more than {limit} bytes)")
-    return raw
 
 
 def _value(name: str, line: int, column: str, text: str, positive: bool = True) -> float:
@@ -196,11 +197,10 @@ def read_modulus_table(path: str | Path, poisson_ratio: float | None = None
     """
     path = Path(path)
     name = str(path)
-    raw = _read_bytes(path, MAX_CSV_BYTES)
-    try:
-        text = raw.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        raise ConfigError(name, f"is not UTF-8 text (byte {exc.start})") from None
+    # An empty file is refused below with the CSV's own rule (also for comments only).
+    raw = read_bytes(path, MAX_CSV_BYTES, ConfigError, "a modulus table (CSV)",
+                     allow_empty=True)
+    text = decode_text(raw, path, ConfigError, "utf-8-sig")  # a spreadsheet's BOM is fine
     try:
         rows = [(line, row) for line, row in enumerate(csv.reader(io.StringIO(text)), start=1)
                 if any(c.strip() for c in row) and not row[0].lstrip().startswith("#")]
@@ -224,6 +224,36 @@ def read_modulus_table(path: str | Path, poisson_ratio: float | None = None
     return ModulusTable(name, hashlib.sha256(raw).hexdigest(), values[:, 0].copy(),
                         values[:, 1] * factor, loss,
                         values[:, 3].copy() if len(wanted) == 4 else None)
+
+
+def read_modulus_csv(path: str | Path, poisson_ratio: float | None = None) -> ModulusData:
+    """Read a modulus table measured at one temperature, as the data a GHM fit takes.
+
+    The file is read by :func:`read_modulus_table` (same columns, checks and messages).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The CSV file.
+    poisson_ratio : float or None
+        Needed for extension data (-).
+
+    Returns
+    -------
+    ModulusData
+
+    Raises
+    ------
+    ConfigError
+        As :func:`read_modulus_table`, and for a table at several temperatures (a master
+        curve: :func:`acld.study.master_curve.fit_master_curve` fits it).
+    """
+    table = read_modulus_table(path, poisson_ratio)
+    if len(table.temperatures) > 1:
+        raise ConfigError(table.path, f"has {len(table.temperatures)} temperatures (a "
+                                      f"master curve: acld.study.master_curve."
+                                      f"fit_master_curve fits it)")
+    return ModulusData(*table.isotherm())
 
 
 def _check_order(name: str, lines: list[int], values: np.ndarray) -> None:
@@ -258,10 +288,10 @@ def cache_dir() -> Path:
 
 def _fitter_hash() -> str:
     # A change of the fitting code (a better optimiser) makes earlier entries stale.
-    from acld.study import ghm_fit, master_curve
+    from acld.study import ghm_fit, ghm_problem, ghm_starts, ghm_terms, master_curve
 
     digest = hashlib.sha256()
-    for module in (ghm_fit, master_curve):
+    for module in (ghm_fit, ghm_problem, ghm_terms, ghm_starts, master_curve):
         digest.update(Path(module.__file__).read_bytes())
     return digest.hexdigest()
 
@@ -281,11 +311,9 @@ def cache_key(table: ModulusTable, options: dict) -> str:
 
 
 def _cache_read(path: Path) -> dict | None:
-    try:
-        if not path.is_file() or path.stat().st_size > MAX_CACHE_BYTES:
-            return None
-        entry = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
+    try:  # absent, not a regular file, too large, not UTF-8 or not JSON: a miss
+        entry = json.loads(read_text(path, MAX_CACHE_BYTES, InputFileError, "a cache entry"))
+    except (InputFileError, ValueError):
         return None
     if not (isinstance(entry, dict) and entry.get("format") == CACHE_FORMAT):
         return None

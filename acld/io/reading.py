@@ -3,9 +3,10 @@
 A reader names its limit and its error class; these functions then refuse, with one line
 ``"<path>: <rule>"``, before reading anything that could hang or exhaust memory:
 
-- :func:`read_bytes`: a regular file (a folder, FIFO or device such as ``/dev/zero`` is
-  refused without blocking: the file is opened non-blocking and checked with ``fstat``),
-  not empty, at most ``limit`` bytes;
+- :func:`read_bytes` (and :func:`read_text`, :func:`decode_text` for UTF-8): a regular
+  file (a folder, FIFO or device such as ``/dev/zero`` is refused without blocking: the
+  file is opened non-blocking and checked with ``fstat``), not empty, at most ``limit``
+  bytes;
 - :func:`open_archive`, :func:`read_npz`: a ``.npz`` (zip) archive whose declared
   uncompressed sizes sum to at most ``limit`` (a zip bomb is refused from its directory),
   each ``.npy`` header checked (no object arrays, so no pickle; no more bytes declared
@@ -30,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from acld.errors import AcldError
+from acld.errors import AcldError, ConfigError
 
 _NPY_MAGIC = b"\x93NUMPY"
 
@@ -41,10 +42,14 @@ def fail(error: type[AcldError], path: Path, rule: str):
     Parameters
     ----------
     error : type
-        A subclass of :class:`~acld.errors.AcldError`.
+        A subclass of :class:`~acld.errors.AcldError`; a
+        :class:`~acld.errors.ConfigError` (an input named by the configuration, e.g. a
+        materials file or a modulus table) gets the path as its key.
     path : pathlib.Path
     rule : str
     """
+    if issubclass(error, ConfigError):
+        raise error(str(path), rule)
     raise error(f"{path}: {rule}")
 
 
@@ -113,28 +118,45 @@ def read_bytes(path: str | Path, limit: int, error: type[AcldError], what: str,
 
 
 def read_text(path: str | Path, limit: int, error: type[AcldError], what: str,
-              allow_empty: bool = False) -> str:
+              allow_empty: bool = False, encoding: str = "utf-8") -> str:
     """:func:`read_bytes` decoded as UTF-8.
 
     Parameters
     ----------
-    path : str or pathlib.Path
-    limit : int
-        Largest size read (bytes).
-    error : type
-        The :class:`~acld.errors.AcldError` subclass raised.
-    what : str
-        What the file should be, for messages.
-    allow_empty : bool
-        Accept an empty file (``""``).
+    path, limit, error, what, allow_empty
+        As for :func:`read_bytes` (an empty file allowed reads as ``""``).
+    encoding : {"utf-8", "utf-8-sig"}
+        ``"utf-8-sig"`` also accepts (and drops) a byte order mark, as spreadsheet
+        programs write before a CSV.
 
     Returns
     -------
     str
     """
-    data = read_bytes(path, limit, error, what, allow_empty)
+    return decode_text(read_bytes(path, limit, error, what, allow_empty), path, error,
+                       encoding)
+
+
+def decode_text(data: bytes, path: str | Path, error: type[AcldError],
+                encoding: str = "utf-8") -> str:
+    """``data`` (read from ``path``) decoded, else ``error`` naming the first bad byte.
+
+    Parameters
+    ----------
+    data : bytes
+    path : str or pathlib.Path
+        For messages.
+    error : type
+        The :class:`~acld.errors.AcldError` subclass raised.
+    encoding : {"utf-8", "utf-8-sig"}
+        See :func:`read_text`.
+
+    Returns
+    -------
+    str
+    """
     try:
-        return data.decode("utf-8")
+        return data.decode(encoding)
     except UnicodeDecodeError as exc:
         fail(error, Path(path), f"not UTF-8 text (byte {exc.start})")
 
@@ -271,6 +293,19 @@ def read_npz(path: str | Path, keys, limit: int, error: type[AcldError], what: s
             fail(error, path, "encrypted archive member (acld never writes one)")
 
 
+def _numeric_array(path: Path, key: str, value: np.ndarray, shape: tuple, error,
+                   kinds: str, noun: str, dtype) -> np.ndarray:
+    """``value`` of a dtype kind in ``kinds`` and of ``shape``, as finite ``dtype``."""
+    if value.dtype.kind not in kinds:
+        fail(error, path, f"{key}: must be {noun} (got dtype {value.dtype})")
+    if value.shape != tuple(shape):
+        fail(error, path, f"{key}: must have shape {tuple(shape)} (got {value.shape})")
+    value = value.astype(dtype)
+    if not np.all(np.isfinite(value)):
+        fail(error, path, f"{key}: must be finite (has NaN or inf)")
+    return value
+
+
 def real_array(path: Path, key: str, value: np.ndarray, shape: tuple,
                error: type[AcldError]) -> np.ndarray:
     """``value`` as finite float64 of ``shape``, else ``error``.
@@ -289,14 +324,7 @@ def real_array(path: Path, key: str, value: np.ndarray, shape: tuple,
     -------
     numpy.ndarray
     """
-    if value.dtype.kind not in "fiu":
-        fail(error, path, f"{key}: must be real numbers (got dtype {value.dtype})")
-    if value.shape != tuple(shape):
-        fail(error, path, f"{key}: must have shape {tuple(shape)} (got {value.shape})")
-    value = value.astype(np.float64)
-    if not np.all(np.isfinite(value)):
-        fail(error, path, f"{key}: must be finite (has NaN or inf)")
-    return value
+    return _numeric_array(path, key, value, shape, error, "fiu", "real numbers", np.float64)
 
 
 def complex_array(path: Path, key: str, value: np.ndarray, shape: tuple,
@@ -305,26 +333,14 @@ def complex_array(path: Path, key: str, value: np.ndarray, shape: tuple,
 
     Parameters
     ----------
-    path : pathlib.Path
-    key : str
-        The array's name, for messages.
-    value : numpy.ndarray
-    shape : tuple of int
-    error : type
-        The :class:`~acld.errors.AcldError` subclass raised.
+    path, key, value, shape, error
+        As for :func:`real_array`.
 
     Returns
     -------
     numpy.ndarray
     """
-    if value.dtype.kind not in "fiuc":
-        fail(error, path, f"{key}: must be numbers (got dtype {value.dtype})")
-    if value.shape != tuple(shape):
-        fail(error, path, f"{key}: must have shape {tuple(shape)} (got {value.shape})")
-    value = value.astype(np.complex128)
-    if not np.all(np.isfinite(value)):
-        fail(error, path, f"{key}: must be finite (has NaN or inf)")
-    return value
+    return _numeric_array(path, key, value, shape, error, "fiuc", "numbers", np.complex128)
 
 
 def text_scalar(path: Path, key: str, value: np.ndarray, error: type[AcldError]) -> str:
