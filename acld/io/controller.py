@@ -77,11 +77,17 @@ def save_controller(controller: LQGController, path: str | Path) -> Path:
     return write_atomic(path, lambda f: np.savez(f, **arrays))
 
 
-def _metadata(path: Path, value: np.ndarray) -> dict:
+def _metadata_object(path: Path, value: np.ndarray) -> dict:
+    """The ``metadata`` array as a JSON object (strict JSON)."""
     meta = parse_json(text_scalar(path, "metadata", value, ControllerFileError),
                       f"{path}: metadata", ControllerFileError)
     if not isinstance(meta, dict):
         fail(ControllerFileError, path, "metadata: must be a JSON object")
+    return meta
+
+
+def _metadata(path: Path, value: np.ndarray) -> dict:
+    meta = _metadata_object(path, value)
     if meta.get("format") != FORMAT or meta.get("format_version") != FORMAT_VERSION:
         fail(ControllerFileError, path,
              f"not an acld LQG controller of format version {FORMAT_VERSION} (format "
@@ -134,6 +140,24 @@ def load_controller(path: str | Path) -> LQGController:
     if not isinstance(nf, int) or isinstance(nf, bool) or not 0 <= nf < max(n, 1):
         fail(ControllerFileError, path,
              f"filter_states must be an integer in 0..{max(n - 1, 0)}, got {str(nf)[:20]!r}")
+    real = _state_space_arrays(path, arrays, n, m, nf)
+    eig = _eigenvalue_arrays(path, arrays)
+    try:
+        values = _lqg_settings(meta, n, m, nf)
+    except ModelError as exc:
+        fail(ControllerFileError, path, f"bad controller metadata ({exc})")
+    return LQGController(
+        a=real["A"], b=real["B"], c=real["C"], d=real["D"],
+        regulator_gain=real["K"], kalman_gain=real["L"],
+        regulator_eigenvalues=eig["regulator_eigenvalues"],
+        estimator_eigenvalues=eig["estimator_eigenvalues"],
+        closed_loop_eigenvalues=eig["closed_loop_eigenvalues"],
+        state_scale=real["state_scale"], filter_states=nf, **values)
+
+
+def _state_space_arrays(path: Path, arrays: dict, n: int, m: int, nf: int) -> dict:
+    """``A, B, C, D, K, L, state_scale`` checked: shapes for ``n`` states (``nf`` of them
+    the plant's filter), ``m`` voltages and one sensor; real, finite."""
     # States [xf; x_hat; xf_hat]: K and L act on the n - nf estimated ones (x_hat, xf_hat),
     # Q on x_hat alone (n - 2 nf).
     shapes = {"A": (n, n), "B": (n, 1), "C": (m, n), "D": (m, 1), "K": (m, n - nf),
@@ -148,6 +172,11 @@ def load_controller(path: str | Path) -> LQGController:
         if arrays[key].dtype.kind in "fiu" and not np.all(np.isfinite(arrays[key])):
             fail(ControllerFileError, path, f"{key} has non-finite entries")
         real[key] = real_array(path, key, arrays[key], shape, ControllerFileError)
+    return real
+
+
+def _eigenvalue_arrays(path: Path, arrays: dict) -> dict:
+    """The three eigenvalue vectors, complex and finite."""
     eig = {}
     for key in _EIGENVALUES:
         if arrays[key].ndim != 1:
@@ -155,37 +184,34 @@ def load_controller(path: str | Path) -> LQGController:
                                             f"{arrays[key].shape}")
         eig[key] = complex_array(path, key, arrays[key], arrays[key].shape,
                                  ControllerFileError)
-    try:
-        sensor = one_of("sensor", meta.get("sensor"), SENSORS)
-        sensor_noise = number("sensor_noise", meta.get("sensor_noise"), positive=True)
-        process_noise = number("process_noise", meta.get("process_noise"), positive=True)
-        q, r = _weights(meta, "q", n - 2 * nf), _weights(meta, "r", m)
-        names = (_names(meta, "state_names", n), _names(meta, "input_names", 1),
-                 _names(meta, "output_names", m))
-        voltage_scale = number("voltage_scale_v", meta.get("voltage_scale_v"), positive=True)
-        normalisation = meta.get("normalisation")
-        if not isinstance(normalisation, str):
-            raise ModelError("normalisation: must be a string")
-        rolloff = meta.get("rolloff_rad_s")
-        rolloff = None if rolloff is None else number("rolloff_rad_s", rolloff, positive=True)
-        regulated = meta.get("regulated_modes")
-        regulated = None if regulated is None else integer("regulated_modes", regulated,
-                                                           minimum=1)
-        model = meta.get("model", {})
-        if not isinstance(model, dict):
-            raise ModelError("model: must be a JSON object")
-    except ModelError as exc:
-        fail(ControllerFileError, path, f"bad controller metadata ({exc})")
-    return LQGController(
-        a=real["A"], b=real["B"], c=real["C"], d=real["D"], sensor=sensor,
-        sensor_noise=sensor_noise, process_noise=process_noise, q=q, r=r,
-        regulator_gain=real["K"], kalman_gain=real["L"],
-        regulator_eigenvalues=eig["regulator_eigenvalues"],
-        estimator_eigenvalues=eig["estimator_eigenvalues"],
-        closed_loop_eigenvalues=eig["closed_loop_eigenvalues"], state_names=names[0],
-        input_names=names[1], output_names=names[2], state_scale=real["state_scale"],
-        voltage_scale=voltage_scale, normalisation=normalisation, rolloff_rad_s=rolloff,
-        regulated_modes=regulated, filter_states=nf, metadata=dict(model))
+    return eig
+
+
+def _lqg_settings(meta: dict, n: int, m: int, nf: int) -> dict:
+    """The :class:`LQGController` fields kept in the metadata, checked in this order
+    (``ModelError``: the first rule broken)."""
+    rolloff, regulated = meta.get("rolloff_rad_s"), meta.get("regulated_modes")
+    return dict(
+        sensor=one_of("sensor", meta.get("sensor"), SENSORS),
+        sensor_noise=number("sensor_noise", meta.get("sensor_noise"), positive=True),
+        process_noise=number("process_noise", meta.get("process_noise"), positive=True),
+        q=_weights(meta, "q", n - 2 * nf), r=_weights(meta, "r", m),
+        state_names=_names(meta, "state_names", n),
+        input_names=_names(meta, "input_names", 1),
+        output_names=_names(meta, "output_names", m),
+        voltage_scale=number("voltage_scale_v", meta.get("voltage_scale_v"), positive=True),
+        normalisation=_typed(meta.get("normalisation"), str, "normalisation: must be a string"),
+        rolloff_rad_s=None if rolloff is None else number("rolloff_rad_s", rolloff,
+                                                          positive=True),
+        regulated_modes=None if regulated is None else integer("regulated_modes", regulated,
+                                                               minimum=1),
+        metadata=dict(_typed(meta.get("model", {}), dict, "model: must be a JSON object")))
+
+
+def _typed(value, kind: type, rule: str):
+    if not isinstance(value, kind):
+        raise ModelError(rule)
+    return value
 
 
 def load_any_controller(path: str | Path):
@@ -213,10 +239,7 @@ def load_any_controller(path: str | Path):
     path = Path(path)
     arrays = read_npz(path, ("A", "B", "C", "D", "metadata"), MAX_CONTROLLER_BYTES,
                       ControllerFileError, "an acld controller")
-    meta = parse_json(text_scalar(path, "metadata", arrays["metadata"], ControllerFileError),
-                      f"{path}: metadata", ControllerFileError)
-    if not isinstance(meta, dict):
-        fail(ControllerFileError, path, "metadata: must be a JSON object")
+    meta = _metadata_object(path, arrays["metadata"])
     if meta.get("format") == FORMAT:
         ctrl = load_controller(path)
         return ControllerFile(a=ctrl.a, b=ctrl.b, c=ctrl.c, d=ctrl.d, law="lqg",

@@ -27,7 +27,7 @@ import numpy as np
 from acld.errors import ModelFileError
 from acld.io.formats import MODEL_SUFFIXES
 from acld.io.files import check_output_path, write_atomic
-from acld.io.reading import fail, parse_json, read_npz, real_array
+from acld.io.reading import complex_array, fail, parse_json, read_npz, real_array
 from acld.reduce.models import ReducedModel
 from acld.reduce.outputs import output_unit
 
@@ -312,34 +312,53 @@ def load_model(path: str | Path) -> ReducedModel:
     """
     path = Path(path)
     arrays = _read_arrays(path)
-    a = arrays["A"]
-    if a.ndim != 2 or a.shape[0] != a.shape[1] or a.shape[0] == 0:
-        _fail(path, f"A: must be a square n x n matrix, n >= 1 (got shape {a.shape})")
-    n = a.shape[0]
-    b = arrays["B"]
-    if b.ndim != 2 or b.shape[0] != n or b.shape[1] < 2:
-        _fail(path, f"B: must be n x m with n = {n} and m >= 2 (voltages, then the "
-                    f"disturbance; got shape {b.shape})")
-    m = b.shape[1]
-    c = arrays["C"]
-    if c.ndim != 2 or c.shape[1] != n or c.shape[0] == 0:
-        _fail(path, f"C: must be p x n with n = {n}, p >= 1 (got shape {c.shape})")
-    p = c.shape[0]
+    n, m, p = _dimensions(path, arrays)
     eigenvalues = arrays["eigenvalues"]
     if eigenvalues.ndim != 1 or not 1 <= eigenvalues.size <= n // 2:
         _fail(path, f"eigenvalues: must be a vector of 1 to n/2 = {n // 2} values "
                     f"(got shape {eigenvalues.shape})")
-    if eigenvalues.dtype.kind not in "fiuc":
-        _fail(path, f"eigenvalues: must be numbers (got dtype {eigenvalues.dtype})")
-    eigenvalues = eigenvalues.astype(np.complex128)
-    if not np.all(np.isfinite(eigenvalues)):
-        _fail(path, "eigenvalues: must be finite (has NaN or inf)")
+    eigenvalues = complex_array(path, "eigenvalues", eigenvalues, eigenvalues.shape,
+                                ModelFileError)
     k = eigenvalues.size
     real = {key: _real(path, key, arrays[key], shape) for key, shape in (
         ("A", (n, n)), ("B", (n, m)), ("C", (p, n)), ("D", (p, m)),
         ("frequencies_hz", (k,)), ("damping_ratios", (k,)), ("state_scale", (n,)))}
     _check_values(path, real)
     meta = _metadata(path, arrays["metadata"])
+    _check_settings(path, meta, m)
+    return ReducedModel(
+        a=real["A"], b=real["B"], c=real["C"], d=real["D"], eigenvalues=eigenvalues,
+        frequencies_hz=real["frequencies_hz"], damping_ratios=real["damping_ratios"],
+        state_scale=real["state_scale"],
+        voltage_scale=_meta_number(path, meta, "voltage_scale"),
+        reference_displacement=_meta_number(path, meta, "reference_displacement", 1.0),
+        normalisation=meta["normalisation"], static_correction=meta["static_correction"],
+        input_names=_meta_names(path, meta, "input_names", m),
+        output_names=_meta_names(path, meta, "output_names", p),
+        output_units=(_meta_names(path, meta, "output_units", p) if "output_units" in meta
+                      else tuple(output_unit(name) for name in
+                                 _meta_names(path, meta, "output_names", p))),
+        state_names=_meta_names(path, meta, "state_names", n),
+        voltage_ratings_v=tuple(float(r) for r in meta.get("voltage_ratings_v", [])),
+        metadata={key: v for key, v in meta.items() if key not in _MODEL_KEYS})
+
+
+def _dimensions(path: Path, arrays: dict) -> tuple[int, int, int]:
+    """States ``n``, inputs ``m`` and outputs ``p`` from the shapes of ``A``, ``B``, ``C``."""
+    a, b, c = arrays["A"], arrays["B"], arrays["C"]
+    if a.ndim != 2 or a.shape[0] != a.shape[1] or a.shape[0] == 0:
+        _fail(path, f"A: must be a square n x n matrix, n >= 1 (got shape {a.shape})")
+    n = a.shape[0]
+    if b.ndim != 2 or b.shape[0] != n or b.shape[1] < 2:
+        _fail(path, f"B: must be n x m with n = {n} and m >= 2 (voltages, then the "
+                    f"disturbance; got shape {b.shape})")
+    if c.ndim != 2 or c.shape[1] != n or c.shape[0] == 0:
+        _fail(path, f"C: must be p x n with n = {n}, p >= 1 (got shape {c.shape})")
+    return n, b.shape[1], c.shape[0]
+
+
+def _check_settings(path: Path, meta: dict, m: int) -> None:
+    """The metadata's normalisation, static correction and the ``m - 1`` voltage ratings."""
     normalisation = meta["normalisation"]
     if not isinstance(normalisation, str):
         _fail(path, f"metadata: normalisation must be a string (got {normalisation!r})")
@@ -351,18 +370,3 @@ def load_model(path: str | Path) -> ReducedModel:
             not isinstance(r, bool) and isinstance(r, (int, float)) and math.isfinite(r)
             and r > 0 for r in ratings):
         _fail(path, f"metadata: voltage_ratings_v must be empty or {m - 1} positive numbers")
-    return ReducedModel(
-        a=real["A"], b=real["B"], c=real["C"], d=real["D"], eigenvalues=eigenvalues,
-        frequencies_hz=real["frequencies_hz"], damping_ratios=real["damping_ratios"],
-        state_scale=real["state_scale"],
-        voltage_scale=_meta_number(path, meta, "voltage_scale"),
-        reference_displacement=_meta_number(path, meta, "reference_displacement", 1.0),
-        normalisation=normalisation, static_correction=meta["static_correction"],
-        input_names=_meta_names(path, meta, "input_names", m),
-        output_names=_meta_names(path, meta, "output_names", p),
-        output_units=(_meta_names(path, meta, "output_units", p) if "output_units" in meta
-                      else tuple(output_unit(name) for name in
-                                 _meta_names(path, meta, "output_names", p))),
-        state_names=_meta_names(path, meta, "state_names", n),
-        voltage_ratings_v=tuple(float(r) for r in ratings),
-        metadata={key: v for key, v in meta.items() if key not in _MODEL_KEYS})
