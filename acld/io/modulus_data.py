@@ -166,7 +166,7 @@ def _columns(name: str, line: int, header: list[str], poisson_ratio) -> tuple:
         if poisson_ratio is None:
             raise ConfigError(name, f"line {line}: extension data ({storage!r}) needs the "
                                     f"layer's poisson_ratio to convert E to G")
-        factor = 1.0 / (2.0 * (1.0 + poisson_ratio))  # G = E / (2 (1 + nu))
+        factor = shear_factor(poisson_ratio)
     wanted = (FREQUENCY, storage, losses[0]) + ((TEMPERATURE,) if TEMPERATURE in header
                                                 else ())
     return wanted, losses[0] == LOSS_FACTOR, factor
@@ -220,10 +220,45 @@ def read_modulus_table(path: str | Path, poisson_ratio: float | None = None
         for j, (column, k) in enumerate(zip(wanted, index)):
             values[i, j] = _value(name, line, column, row[k], positive=column != TEMPERATURE)
     _check_order(name, [line for line, _ in rows[1:]], values)
-    loss = values[:, 2] * (values[:, 1] if loss_factor else 1.0) * factor
+    storage, loss = shear_moduli(values[:, 1], values[:, 2], loss_factor, factor)
     return ModulusTable(name, hashlib.sha256(raw).hexdigest(), values[:, 0].copy(),
-                        values[:, 1] * factor, loss,
-                        values[:, 3].copy() if len(wanted) == 4 else None)
+                        storage, loss, values[:, 3].copy() if len(wanted) == 4 else None)
+
+
+def shear_factor(poisson_ratio: float) -> float:
+    """``G / E = 1 / (2 (1 + nu))`` of an isotropic layer (-).
+
+    Parameters
+    ----------
+    poisson_ratio : float
+        ``nu`` (-), real and frequency-independent.
+    """
+    return 1.0 / (2.0 * (1.0 + poisson_ratio))
+
+
+def shear_moduli(storage, loss, loss_is_factor: bool, factor: float = 1.0) -> tuple:
+    """Shear storage and loss moduli (Pa) from a table's columns.
+
+    Parameters
+    ----------
+    storage : numpy.ndarray
+        Storage modulus, shear or Young's (Pa).
+    loss : numpy.ndarray
+        Loss modulus (Pa) or, with ``loss_is_factor``, loss factor (-).
+    loss_is_factor : bool
+        Whether ``loss`` is the loss factor.
+    factor : float
+        To shear: 1 for shear data, :func:`shear_factor` for extension data (the loss
+        factor is the same in shear and extension).
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``(storage_pa, loss_pa)``.
+    """
+    storage = np.asarray(storage, dtype=float)
+    loss = np.asarray(loss, dtype=float) * (storage if loss_is_factor else 1.0) * factor
+    return storage * factor, loss
 
 
 def read_modulus_csv(path: str | Path, poisson_ratio: float | None = None) -> ModulusData:
@@ -414,7 +449,7 @@ def _fit_table(table: ModulusTable, terms, reference_temperature, shift_model) -
     else:
         fit = fit_ghm(*table.isotherm(), terms=terms)
     layer["g_inf"] = fit.g_inf
-    layer["ghm"] = [{"alpha": t.alpha, "zeta": t.zeta, "omega": t.omega} for t in fit.terms]
+    layer["ghm"] = fit.ghm_table()
     layer["fit"] = {"data": table.path, "sha256": table.sha256, "n_terms": fit.n_terms,
                     "n_points": int(table.frequency_hz.size),
                     "max_modulus_error": fit.max_modulus_error,

@@ -106,11 +106,13 @@ class GHMFit:
         s = 2j * np.pi * np.asarray(frequency_hz, dtype=float)
         return ghm_modulus(s, self.g_inf, _term_array(self.terms))
 
+    def ghm_table(self) -> list[dict]:
+        """The terms as the configuration's ``ghm`` key: ``[{alpha, zeta, omega}, ...]``."""
+        return [{"alpha": t.alpha, "zeta": t.zeta, "omega": t.omega} for t in self.terms]
+
     def as_dict(self) -> dict:
         """The fit as plain data (the ``--json`` output)."""
-        return {"g_inf": self.g_inf,
-                "ghm": [{"alpha": t.alpha, "zeta": t.zeta, "omega": t.omega}
-                        for t in self.terms],
+        return {"g_inf": self.g_inf, "ghm": self.ghm_table(),
                 "n_terms": self.n_terms,
                 "max_modulus_error": self.max_modulus_error,
                 "max_loss_factor_error": self.max_loss_factor_error,
@@ -140,8 +142,7 @@ def toml_snippet(fit: GHMFit) -> str:
     """
     from acld.io.toml import keys_snippet
 
-    terms = [{"alpha": t.alpha, "zeta": t.zeta, "omega": t.omega} for t in fit.terms]
-    return keys_snippet([("g_inf", fit.g_inf, "Pa"), ("ghm", terms, "")],
+    return keys_snippet([("g_inf", fit.g_inf, "Pa"), ("ghm", fit.ghm_table(), "")],
                         f"{fit.n_terms}-term GHM fit: max |G*| error "
                         f"{100 * fit.max_modulus_error:.2f}%, max loss factor error "
                         f"{100 * fit.max_loss_factor_error:.2f}%")

@@ -266,9 +266,26 @@ def fit_master_curve(table, terms="auto", reference_temperature: float | None = 
     measured = measured_shifts(table, reference_temperature)
     shift = fit_shift_model(temps, measured, reference_temperature, model)
     rms = float(np.sqrt(np.mean((shift.log10_shift(np.array(temps)) - measured) ** 2)))
-    reduced = table.frequency_hz * shift.shift_factor(table.temperature_c)
-    order = np.argsort(reduced, kind="stable")
-    f, g1, g2 = reduced[order], table.storage_pa[order], table.loss_pa[order]
+    f, g1, g2 = reduced_curve(table, shift)
     keep = np.r_[True, np.diff(f) > 0]  # two isotherms landing on one reduced frequency
     fit = fit_ghm(f[keep], g1[keep], g2[keep], terms=terms, **fit_options)
     return MasterCurveFit(fit, shift, temps, tuple(map(float, measured)), rms)
+
+
+def reduced_curve(table, shift: TemperatureShift) -> tuple:
+    """Every row of ``table`` at its reduced frequency ``f a_T(T)``, in increasing order
+    (a stable sort: rows of one reduced frequency keep the table's order).
+
+    Parameters
+    ----------
+    table : acld.io.modulus_data.ModulusTable
+    shift : acld.model.temperature.TemperatureShift
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``(reduced frequency (Hz), storage (Pa), loss (Pa))``.
+    """
+    reduced = table.frequency_hz * shift.shift_factor(table.temperature_c)
+    order = np.argsort(reduced, kind="stable")
+    return reduced[order], table.storage_pa[order], table.loss_pa[order]

@@ -157,12 +157,14 @@ def fitted_layer_terms(points: int = RESAMPLED_POINTS, terms: int = GHM_TERMS):
     -------
     acld.study.ghm_fit.GHMFit
     """
+    from acld.io.modulus_data import shear_factor, shear_moduli
     from acld.study.ghm_fit import fit_ghm
 
     f = np.linspace(TABLE_HZ[0], TABLE_HZ[-1], points)
     storage, eta = table_modulus(f)
-    g = storage / (2 * (1 + LAYER["poisson_ratio"]))
-    return fit_ghm(f, g, g * eta, terms=terms, seed=0)
+    # the conversion of extension data that every modulus table gets
+    g_storage, g_loss = shear_moduli(storage, eta, True, shear_factor(LAYER["poisson_ratio"]))
+    return fit_ghm(f, g_storage, g_loss, terms=terms, seed=0)
 
 
 def sdll151_config(fit=None, elements: int = ELEMENTS) -> BeamConfig:
