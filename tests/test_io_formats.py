@@ -1,6 +1,7 @@
 """Every file format's reader against hostile files built here (the model file's cases in
-test_export.py, for the weights, gain, controller and sweep-table formats): refused with one
-line naming the file and the rule, never a hang, a traceback or a huge allocation."""
+test_export.py, for the weights, gain, controller, sweep-table, modulus-table and materials
+formats): refused with one line naming the file and the rule, never a hang, a traceback or a
+huge allocation."""
 
 from __future__ import annotations
 
@@ -293,6 +294,88 @@ def test_hostile_sweep_tables(tmp_path, capsys):
                   "--output", latin], capsys, "not UTF-8")
     assert latin.read_bytes().endswith(b"\xff,ok,x\n")  # left as it was
     assert read_table(tmp_path / "absent.csv", header) == {}
+
+
+# ---------------------------------------------- modulus tables (CSV), materials files (TOML)
+
+def _config_refused(read, path, rule):
+    """``read(path)`` raises a one-line ConfigError whose key is the file."""
+    with pytest.raises(acld.ConfigError) as info:
+        read(path)
+    assert info.value.key == str(path) and rule in info.value.rule, str(info.value)
+    assert "\n" not in str(info.value)
+
+
+def test_hostile_modulus_tables_and_materials_files(tmp_path, capsys):
+    # The shared checks of acld.io.reading: one reader of modulus tables serves fit-ghm,
+    # data files on load and the GHM fit's read_modulus_csv.
+    from acld.io.materials import read_materials
+    from acld.io.modulus_data import read_modulus_csv, read_modulus_table
+
+    beam = tmp_path / "beam.toml"
+    beam.write_text(TWO_PATCH_TOML)
+    for rule, paths in _special_files(tmp_path, ".csv").items():
+        for path in paths:
+            with _PeakMemory() as memory:
+                for read in (read_modulus_table, read_modulus_csv, read_materials):
+                    _config_refused(read, path, rule)
+            assert memory.mib < 1  # nothing was read (the huge file is 700 MiB)
+            _cli_refused(["fit-ghm", path], capsys, rule)
+            _cli_refused(["modes", beam, "--materials", path], capsys, rule)
+
+
+def test_a_modulus_table_with_a_byte_order_mark_reads_as_without(tmp_path):
+    from acld.io.modulus_data import read_modulus_csv
+
+    text = "frequency_hz,storage_modulus_pa,loss_factor\n" + "".join(
+        f"{f},{1e6 * (1 + 0.1 * i)},0.5\n" for i, f in enumerate([1, 2, 5, 10, 20]))
+    plain, marked = tmp_path / "plain.csv", tmp_path / "marked.csv"
+    plain.write_text(text, encoding="utf-8")
+    marked.write_text(text, encoding="utf-8-sig")  # what spreadsheet programs write
+    a, b = read_modulus_csv(plain), read_modulus_csv(marked)
+    assert marked.read_bytes()[:3] == b"\xef\xbb\xbf"
+    assert all(np.array_equal(getattr(a, k), getattr(b, k))
+               for k in ("frequency_hz", "storage_pa", "loss_pa"))
+    # loss modulus = loss factor x storage modulus (the column's definition)
+    assert np.array_equal(a.loss_pa, 0.5 * a.storage_pa)
+
+
+def test_read_modulus_csv_refuses_a_master_curve_table(tmp_path):
+    from acld.io.modulus_data import read_modulus_csv, read_modulus_table
+
+    rows = "".join(f"{t},{f},1e6,2e5\n" for t in (10, 30) for f in (1, 2, 5, 10))
+    path = tmp_path / "two.csv"
+    path.write_text("temperature_c,frequency_hz,storage_modulus_pa,loss_modulus_pa\n" + rows)
+    assert read_modulus_table(path).temperatures == (10.0, 30.0)
+    _config_refused(read_modulus_csv, path, "has 2 temperatures (a master curve")
+
+
+def test_extension_data_is_converted_with_g_equal_e_over_2_1_plus_nu(tmp_path):
+    from acld.io.modulus_data import read_modulus_table
+
+    # reference: isotropic elasticity, G = E / (2 (1 + nu)); the loss factor is unchanged
+    f, e1, eta, nu = [1.0, 2.0, 5.0, 10.0], [3.0e6, 3.2e6, 3.5e6, 4.0e6], 0.4, 0.45
+    path = tmp_path / "youngs.csv"
+    path.write_text("frequency_hz,youngs_storage_modulus_pa,loss_factor\n"
+                    + "".join(f"{a},{b},{eta}\n" for a, b in zip(f, e1)))
+    table = read_modulus_table(path, poisson_ratio=nu)
+    assert np.allclose(table.storage_pa, np.array(e1) / (2 * (1 + nu)), rtol=4e-16)
+    assert np.allclose(table.loss_pa / table.storage_pa, eta, rtol=4e-16)  # rounding only
+
+
+def test_hostile_sweep_tables_for_acld_plot(tmp_path, capsys):
+    # acld plot reads a sweep table with the resume reader's checks (acld.io.table)
+    from acld.study.table_plot import read_sweep_table
+
+    for rule, paths in _special_files(tmp_path, ".csv").items():
+        for path in paths:
+            _config_refused(read_sweep_table, path, rule)
+            _cli_refused(["plot", path, "--x", "mesh.elements", "--output", tmp_path / "p.png"],
+                         capsys, rule)
+    assert not (tmp_path / "p.png").exists()
+    latin = tmp_path / "latin.csv"
+    latin.write_bytes(b"mesh.elements,f1_hz,status,point_key\n\xff,1,ok,x\n")
+    _config_refused(read_sweep_table, latin, "not UTF-8 text")
 
 
 # ------------------------------------------------------------------------ TOML snippets

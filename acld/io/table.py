@@ -6,7 +6,8 @@ as points finish, so a killed run leaves whole rows and at most one line cut sho
 finished table is rewritten atomically in grid order. Which columns a sweep writes is the
 sweep's (:func:`acld.study.sweep.columns`); this module stores and reads strings.
 
-:func:`read_table` treats an existing file as untrusted: a regular file (a FIFO or device
+:func:`read_table` (a resume) and :func:`complete_rows` (also ``acld plot``'s reader,
+:func:`acld.study.table_plot.read_sweep_table`) treat an existing file as untrusted: a regular file (a FIFO or device
 is refused without blocking), at most :data:`MAX_TABLE_BYTES`, UTF-8, and the header this
 sweep writes; otherwise one line, :class:`~acld.errors.TableFileError`, and the file is
 left as it was.
@@ -20,9 +21,9 @@ import os
 from contextlib import contextmanager
 from pathlib import Path
 
-from acld.errors import OutputError, TableFileError
+from acld.errors import ConfigError, InputFileError, OutputError, TableFileError
 from acld.io.files import write_atomic
-from acld.io.reading import read_text
+from acld.io.reading import fail, read_text
 
 #: Largest table read back for a resume (bytes): a million points of about 200 bytes.
 MAX_TABLE_BYTES = 512 * 2**20
@@ -69,22 +70,52 @@ def read_table(path: str | Path, header: list[str], option: str = "--output") ->
     if not os.path.lexists(path):
         return {}
     try:
-        text = read_text(path, MAX_TABLE_BYTES, TableFileError, "a sweep table",
-                         allow_empty=True)
+        rows = complete_rows(path, TableFileError)
     except TableFileError as exc:
         raise TableFileError(f"{option}: {exc}; it is left as it is") from None
-    if not text:
+    if rows is None:
         return {}
-    complete = text[:text.rfind("\n") + 1]
-    try:
-        rows = list(csv.reader(io.StringIO(complete)))
-    except csv.Error as exc:
-        raise TableFileError(f"{option}: {path} exists and is not a CSV table ({exc})") \
-            from None
     if not rows or rows[0] != header:
         raise TableFileError(f"{option}: {path} exists and is not this sweep's table (its "
                              f"columns differ); remove it or choose another file")
     return {row[-1]: row for row in rows[1:] if len(row) == len(header)}
+
+
+def complete_rows(path: str | Path, error: type[InputFileError] | type[ConfigError],
+                  limit: int = MAX_TABLE_BYTES, last_line: bool = False
+                  ) -> list[list[str]] | None:
+    """The rows of a table file up to its last complete line, the file checked as
+    untrusted (:mod:`acld.io.reading`).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+    error : type
+        The :class:`~acld.errors.AcldError` subclass raised.
+    limit : int
+        Largest file read (bytes).
+    last_line : bool
+        Keep a last line without a line end (a table edited by hand; its caller checks
+        its length), rather than drop it as a row cut short by a killed run.
+
+    Returns
+    -------
+    list of list of str or None
+        ``None`` for an empty file.
+
+    Raises
+    ------
+    AcldError
+        Of class ``error``: a missing, special or too large file, not UTF-8, not CSV.
+    """
+    text = read_text(path, limit, error, "a sweep table", allow_empty=True)
+    if not text:
+        return None
+    try:
+        return list(csv.reader(io.StringIO(text if last_line else
+                                           text[:text.rfind("\n") + 1])))
+    except csv.Error as exc:
+        fail(error, Path(path), f"is not a CSV table ({exc})")
 
 
 @contextmanager

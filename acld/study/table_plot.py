@@ -12,7 +12,6 @@ say so. Units of the varied keys come from :data:`acld.model.config.SCHEMA`.
 
 from __future__ import annotations
 
-import csv
 import math
 import re
 from dataclasses import dataclass
@@ -77,31 +76,28 @@ def read_sweep_table(path: str | Path) -> SweepTable:
     Raises
     ------
     ConfigError
-        If the file is missing, too large, or not a sweep table (no ``f1_hz`` and
-        ``status`` columns, a value that is not a number).
+        If the file is missing, not a regular file, too large, not UTF-8 CSV, or not a
+        sweep table (no ``f1_hz`` and ``status`` columns, a value that is not a number).
     """
+    from acld.io.table import complete_rows
+
     path = Path(path)
     name = str(path)
-    if not path.is_file():
-        raise ConfigError(name, "file not found (a table written by acld sweep --output)")
-    if path.stat().st_size > MAX_TABLE_BYTES:
-        raise ConfigError(name, f"is larger than {MAX_TABLE_BYTES} bytes")
-    with open(path, newline="", encoding="utf-8") as f:
-        reader = csv.reader(f)
-        header = next(reader, None)
-        if not header or "f1_hz" not in header or "status" not in header:
-            raise ConfigError(name, "is not a sweep table (its header has no f1_hz and "
-                                    "status columns; see acld sweep --output)")
-        numeric = header[:header.index("status")]
-        rows, failed = [], 0
-        for line, row in enumerate(reader, start=2):
-            if len(row) != len(header):
-                continue  # a row cut short by an interrupted run
-            record = dict(zip(header, row))
-            if record["status"] != "ok":
-                failed += 1
-                continue
-            rows.append({c: _number(name, line, c, record[c]) for c in numeric})
+    lines = complete_rows(path, ConfigError, MAX_TABLE_BYTES, last_line=True) or [[]]
+    header = lines[0]
+    if not header or "f1_hz" not in header or "status" not in header:
+        raise ConfigError(name, "is not a sweep table (its header has no f1_hz and "
+                                "status columns; see acld sweep --output)")
+    numeric = header[:header.index("status")]
+    rows, failed = [], 0
+    for line, row in enumerate(lines[1:], start=2):
+        if len(row) != len(header):
+            continue  # a row cut short by an interrupted run
+        record = dict(zip(header, row))
+        if record["status"] != "ok":
+            failed += 1
+            continue
+        rows.append({c: _number(name, line, c, record[c]) for c in numeric})
     keys = tuple(header[:header.index("f1_hz")])
     return SweepTable(name, keys, tuple(numeric), tuple(rows), failed)
 
