@@ -14,7 +14,7 @@ from acld.generated.kernels import ghm_modulus
 
 import acld
 from acld.cli.main import main
-from acld.io import modulus_data
+from acld.io import fit_cache
 from acld.io.materials import material_library, shipped_materials
 
 # Any warning (an optimiser's complaint, overflow) is a failure.
@@ -263,28 +263,28 @@ def test_the_cache_is_used(tmp_path, cache):
     config = tmp_path / "beam.toml"
     # two patches of one data file: one fit
     config.write_text(two_patch('density = 1250.0\ndata = "vem.csv"\nterms = 2'))
-    before = modulus_data.fits_computed
+    before = fit_cache.fits_computed
     first = acld.load_config(config)
-    assert modulus_data.fits_computed == before + 1
+    assert fit_cache.fits_computed == before + 1
     entries = list(cache.iterdir())
     assert len(entries) == 1 and entries[0].suffix == ".json"
     stamp = entries[0].stat().st_mtime_ns
     second = acld.load_config(config)
     # evidence that the second load did not refit: no fit counted, the entry untouched
-    assert modulus_data.fits_computed == before + 1
+    assert fit_cache.fits_computed == before + 1
     assert list(cache.iterdir()) == entries and entries[0].stat().st_mtime_ns == stamp
     assert second == first
     # other options are another entry: terms = 1 fits again
     config.write_text(two_patch('density = 1250.0\ndata = "vem.csv"\nterms = 1'))
     acld.load_config(config)
-    assert modulus_data.fits_computed == before + 2 and len(list(cache.iterdir())) == 2
+    assert fit_cache.fits_computed == before + 2 and len(list(cache.iterdir())) == 2
     # a damaged entry is refitted, not trusted
     config.write_text(two_patch('density = 1250.0\ndata = "vem.csv"\nterms = 2'))
     good = entries[0].read_text()
     for n, damaged in enumerate(("{not json", good.replace('"g_inf": ', '"g_inf": -'))):
         entries[0].write_text(damaged)
         assert acld.load_config(config) == first
-        assert modulus_data.fits_computed == before + 3 + n
+        assert fit_cache.fits_computed == before + 3 + n
 
 
 def test_a_cache_that_cannot_be_written_is_not_an_error(tmp_path, monkeypatch):
@@ -295,9 +295,9 @@ def test_a_cache_that_cannot_be_written_is_not_an_error(tmp_path, monkeypatch):
     write_table(tmp_path / "vem.csv", g)
     config = tmp_path / "beam.toml"
     config.write_text(two_patch('density = 1250.0\ndata = "vem.csv"\nterms = 2'))
-    before = modulus_data.fits_computed
+    before = fit_cache.fits_computed
     assert acld.load_config(config) == acld.load_config(config)
-    assert modulus_data.fits_computed == before + 2
+    assert fit_cache.fits_computed == before + 2
 
 
 def test_a_sweep_of_a_beam_naming_materials(tmp_path, capsys):

@@ -22,7 +22,7 @@ one name defined in two given files is an error.
 
 ``data = "FILE.csv"`` (relative to the file that names it) and ``terms = N | "auto"``
 in a viscoelastic layer or material fit the GHM terms on load
-(:func:`acld.io.modulus_data.fitted_layer_keys`, cached), and the layer records the fit
+(:func:`acld.io.fit_cache.fitted_layer_keys`, cached), and the layer records the fit
 (``fit``: the file, its hash, the errors).
 
 A material's numbers are checked by the layer's own schema where it is used
@@ -280,7 +280,7 @@ def _apply_material(table: dict, key: str, kind: str, library: dict, origins: di
 
 
 def _fit_data(table: dict, key: str, folder: Path, memo: dict) -> None:
-    from acld.io.modulus_data import fitted_layer_keys
+    from acld.io.fit_cache import fitted_layer_keys
     from acld.study.ghm_fit import MAX_TERMS
 
     for k in ("g_inf", "ghm"):

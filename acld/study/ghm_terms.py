@@ -18,28 +18,10 @@ from acld.study.ghm_problem import ZETA_BOUNDS, GHMProblem
 from acld.study.ghm_starts import pole_starts
 
 
-def start_rows(problem: GHMProblem, n: int, previous: np.ndarray | None,
-               rng: np.random.Generator, count: int) -> list[np.ndarray]:
-    """``count`` starting points ``(zeta_k, omega_k)`` for ``n`` terms, the deterministic
-    ones first.
-
-    Parameters
-    ----------
-    problem : acld.study.ghm_problem.GHMProblem
-    n : int
-        Number of terms.
-    previous : numpy.ndarray or None
-        The log parameters of the best fit of ``n - 1`` terms.
-    rng : numpy.random.Generator
-        For the random starts.
-    count : int
-        Number of starts.
-
-    Returns
-    -------
-    list of numpy.ndarray
-        ``(n, 2)`` arrays.
-    """
+def _start_rows(problem: GHMProblem, n: int, previous: np.ndarray | None,
+                rng: np.random.Generator, count: int) -> list[np.ndarray]:
+    """``count`` starting ``(zeta_k, omega_k)`` arrays for ``n`` terms, the deterministic
+    ones first; ``previous``: the log parameters of the best fit of ``n - 1`` terms."""
     lo, hi = np.log(problem.omega_band)
     # log-spaced omega_k over the band, once critically damped and once overdamped
     spread = np.exp(lo + (hi - lo) * (np.arange(n) + 0.5) / n)
@@ -62,36 +44,13 @@ def start_rows(problem: GHMProblem, n: int, previous: np.ndarray | None,
     return starts[:count]
 
 
-def fit_terms(problem: GHMProblem, n: int, previous: np.ndarray | None, seed: int,
-              count: int, bar=None) -> np.ndarray:
-    """The best log parameters of ``n`` terms over ``count`` starts.
-
-    Parameters
-    ----------
-    problem : acld.study.ghm_problem.GHMProblem
-    n : int
-        Number of terms.
-    previous : numpy.ndarray or None
-        The best fit of ``n - 1`` terms (:func:`start_rows`).
-    seed : int
-        With ``n``, the seed of the random starts.
-    count : int
-        Number of starts.
-    bar : acld.io.progress.Progress, optional
-        Advanced by one step per start.
-
-    Returns
-    -------
-    numpy.ndarray
-
-    Raises
-    ------
-    NumericalError
-        Every start gave a non-finite residual.
-    """
+def _fit_terms(problem: GHMProblem, n: int, previous: np.ndarray | None, seed: int,
+               count: int, bar=None) -> np.ndarray:
+    """The best log parameters of ``n`` terms over ``count`` starts (``NumericalError``
+    where every start gives a non-finite residual); ``bar`` steps once per start."""
     rng = np.random.default_rng([seed, n])
     best_cost, best = math.inf, None
-    for zeta_omega in start_rows(problem, n, previous, rng, count):
+    for zeta_omega in _start_rows(problem, n, previous, rng, count):
         cost, x = problem.solve(problem.linear_start(zeta_omega))
         if cost < best_cost:
             best_cost, best = cost, x
@@ -137,7 +96,7 @@ def select_terms(problem: GHMProblem, most: int, tolerance: float | None, seed: 
     """
     tried, x = [], None
     for n in range(1, most + 1):
-        x = fit_terms(problem, n, x, seed, count, bar)
+        x = _fit_terms(problem, n, x, seed, count, bar)
         errors = problem.errors(x)
         tried.append((n, errors[0], errors[1]))
         if tolerance is not None and max(errors[0], errors[1]) <= tolerance:
