@@ -81,7 +81,7 @@ def read_table(path: str | Path, header: list[str], option: str = "--output") ->
     return {row[-1]: row for row in rows[1:] if len(row) == len(header)}
 
 
-def complete_rows(path: str | Path, error: type[InputFileError] | type[ConfigError],
+def complete_rows(path: str | Path, error: type[InputFileError | ConfigError],
                   limit: int = MAX_TABLE_BYTES, last_line: bool = False
                   ) -> list[list[str]] | None:
     """The rows of a table file up to its last complete line, the file checked as

@@ -39,8 +39,18 @@ from acld.io.progress import Progress
 from acld.study.ghm_problem import GHMProblem
 from acld.study.ghm_terms import select_terms
 
-__all__ = ["DEFAULT_STARTS", "DEFAULT_TOLERANCE", "GHMFit", "MAX_CSV_BYTES", "MAX_TERMS",
-           "ModulusData", "fit_ghm", "plot_fit", "read_modulus_csv", "toml_snippet"]
+__all__ = [
+    "DEFAULT_STARTS",
+    "DEFAULT_TOLERANCE",
+    "MAX_CSV_BYTES",
+    "MAX_TERMS",
+    "GHMFit",
+    "ModulusData",
+    "fit_ghm",
+    "plot_fit",
+    "read_modulus_csv",
+    "toml_snippet",
+]
 
 #: The most GHM terms ``terms="auto"`` tries (each adds 3 parameters and, in the beam
 #: model, ``rank(Kv)`` dissipation coordinates).
