@@ -29,6 +29,7 @@ import scipy.sparse as sps
 
 from acld.model.ghm import GHMModel
 from acld.model.kernels import get_kernels
+from acld.model.viscoelastic import layer_model
 
 
 def _element_values(vectors: np.ndarray, dofs: np.ndarray) -> np.ndarray:
@@ -107,11 +108,12 @@ class ElementStiffness:
             local = np.flatnonzero((free_owner if free else owner) == p)
             local = local[np.argsort(elements[local])]
             blocks = (free_blocks if free else strain_blocks)[local]
-            terms = np.array([[t.alpha, t.zeta, t.omega] for t in vem.ghm])
-            # Stiffness factors of the terms, as in acld.model.ghm.build_ghm.
-            c_k = kern.ghm_term_coefficients(terms)[:, 2]
+            # Stiffness factors of the terms, as in acld.model.ghm.build_ghm: the layer's
+            # viscoelastic model gives them (acld.model.viscoelastic).
+            material = layer_model(vem)
+            c_k = material.coefficients(material.terms(vem), kern)[:, 2]
             self._patches.append(((local, free), blocks, sps.csr_matrix(vem.g_inf * gram),
-                                  sps.csr_matrix(strain.T), 1.0 + terms[:, 0].sum(), c_k))
+                                  sps.csr_matrix(strain.T), 1.0 + c_k.sum(), c_k))
 
     def _rigid_free(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         q_t = _rigid_free(_element_values(x, self._t_dofs), self._tp_le, self._d)

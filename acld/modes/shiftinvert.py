@@ -299,7 +299,12 @@ def refine_eigenvalues(lam, phi, mass, damping, stiffness_form) -> np.ndarray:
         # Undamped: l = +-i sqrt(k / m) exactly (real k/m for a real mode shape).
         return 1j * np.sign(lam.imag) * np.sqrt(np.abs((k / m).real))
     disc = np.sqrt(d * d - 4 * m * k + 0j)
-    roots = np.stack([(-d + disc) / (2 * m), (-d - disc) / (2 * m)])
+    # Also each root as 2k / (-d -+ disc): finite where m -> 0 (a mode of first-order
+    # coordinates, l = -k / d), and free of cancellation there.
+    with np.errstate(divide="ignore", invalid="ignore"):
+        roots = np.stack([(-d + disc) / (2 * m), (-d - disc) / (2 * m),
+                          2 * k / (-d - disc), 2 * k / (-d + disc)])
+    roots = np.where(np.isfinite(roots), roots, np.inf)
     pick = np.argmin(np.abs(roots - lam[None, :]), axis=0)
     refined = roots[pick, np.arange(lam.size)]
     real = np.abs(lam.imag) <= REAL_TOLERANCE * np.abs(lam)
