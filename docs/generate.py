@@ -58,6 +58,8 @@ def configuration_page() -> str:
               "patches": "[[patches]] (zero or more)",
               "patches.viscoelastic": "[patches.viscoelastic]",
               "patches.viscoelastic.ghm": "ghm = [ {alpha, zeta, omega}, ... ] (each term)",
+              "patches.viscoelastic.adf": "adf = [ {delta, omega}, ... ] (each field of "
+                                          "model = \"adf\")",
               "load": "[load] (optional table)",
               "patches.piezo": "[patches.piezo] (an active patch)",
               "patches.constraint": "[patches.constraint] (a passive patch, instead of "

@@ -83,13 +83,12 @@ def run(args) -> int:
                 f"({condensed.iterations} iterations of Eq. 26)")
     else:
         modes = reference.first(args.modes)
-        from acld.model.viscoelastic import layer_model  # numerics: not at --help
+        from acld.model.viscoelastic import full_model_name  # numerics: not at --help
 
         # First-order internal coordinates (ADF) have no velocity state.
         n_states = 2 * model.n_total - model.first_order.size
-        names = sorted({layer_model(v).name.upper() for v in model.structure.viscoelastic})
-        what = (f"full {'/'.join(names) or 'GHM'} model, {model.n_physical} physical DOFs + "
-                f"{model.n_dissipation} dissipation coordinates")
+        what = (f"{full_model_name(model.structure.viscoelastic)}, {model.n_physical} "
+                f"physical DOFs + {model.n_dissipation} dissipation coordinates")
     if args.json:
         print_json({
             "config": name, "model": args.model, "n_states": n_states,

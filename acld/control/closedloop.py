@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from acld.errors import ModelError, NumericalError
+from acld.model.viscoelastic import full_model_name
 from acld.modes.modal import MAX_DENSE_STATES, oscillatory_indices
 
 #: Poles reported up to this multiple of the highest retained ``|lambda|``.
@@ -269,7 +270,7 @@ def _gain(gain, n_voltages: int, n_states: int) -> np.ndarray:
 def _source_name(reduction) -> str:
     n = reduction.state_space.n_states + 2 * len(reduction.full.rigid_body_names)
     if n == 2 * reduction.full.n_total - reduction.full.first_order.size:
-        return "full GHM model"
+        return full_model_name(reduction.full.structure.viscoelastic)
     if n == 2 * reduction.full.n_physical:
         return "condensed model"
     return f"{n}-state source model"
@@ -337,8 +338,8 @@ def check_output_feedback(reduction, controller, plant=None,
     cutoff_factor : float
         Report poles up to this multiple of the highest retained ``|lambda|``.
     name : str, optional
-        What the plant is called in the summary (default: "full GHM model", or "given
-        plant" for a given one).
+        What the plant is called in the summary (default: "full GHM model", "full ADF
+        model", ... by the layers' models, or "given plant" for a given one).
 
     Returns
     -------
@@ -365,6 +366,7 @@ def check_output_feedback(reduction, controller, plant=None,
     red = feedback_matrix(reduced.a, reduced.b[:, reduced.voltage_columns],
                           reduced.c[red_row], reduced.d[red_row][:, reduced.voltage_columns],
                           *ctrl)
-    name = name or ("given plant" if given else "full GHM model")
+    name = name or ("given plant" if given
+                    else full_model_name(reduction.full.structure.viscoelastic))
     what = f"{name}, sensor {', '.join(sensors)}"
     return _check(what, full, red, reduced, cutoff_factor)

@@ -24,6 +24,7 @@ import numpy as np
 
 from acld.control.closedloop import FullLoopCheck, check_output_feedback
 from acld.errors import ModelError
+from acld.model.viscoelastic import full_model_name
 
 #: Default ``g_inf`` factors of the robustness check (``acld control --vem-scale``).
 VEM_SCALES = (0.5, 2.0)
@@ -375,7 +376,7 @@ class Verification:
         for where, check in cases:
             if not check.stable:
                 re, im = check.worst_pole
-                return (f"the loop closed on the full GHM model{where} is unstable: largest "
+                return (f"the loop closed on the full model{where} is unstable: largest "
                         f"real part {check.max_real_part:+.4g} 1/s, pole at "
                         f"{np.hypot(re, im) / (2 * np.pi):.5g} Hz ({re:.4g} + {im:.4g}i rad/s)"
                         f"; nothing written (--allow-unstable writes it anyway)")
@@ -419,7 +420,8 @@ def verify_controller(reduction, controller, config=None, vem_scales=VEM_SCALES,
 
     sensors = list(controller_sensors(controller))
     plant = full_state_space(reduction.full, outputs=sensors)
-    nominal = check_output_feedback(reduction, controller, plant=plant, name="full GHM model")
+    full_name = full_model_name(reduction.full.structure.viscoelastic)
+    nominal = check_output_feedback(reduction, controller, plant=plant, name=full_name)
     cases = []
     if len(vem_scales) and config is None:
         raise ModelError("vem_scales: the configuration is needed to build the scaled models")
@@ -427,7 +429,7 @@ def verify_controller(reduction, controller, config=None, vem_scales=VEM_SCALES,
         model = build_model(scaled_config(config, scale), backend=backend)
         check = check_output_feedback(reduction, controller,
                                       plant=full_state_space(model, outputs=sensors),
-                                      name=f"full GHM model, g_inf x {scale:g}")
+                                      name=f"{full_name}, g_inf x {scale:g}")
         cases.append(RobustCase(vem_scale=float(scale), check=check))
     disk = (input_disk_margins(reduction.full, plant, controller, reduction.reduced,
                                nominal.poles) if margins else None)

@@ -562,11 +562,12 @@ def _patch(data: Any, index: int, beam: BaseBeam, touching: float) -> Patch:
         thickness=_number(v, vk, "thickness", within=LENGTH_RANGE_M, unit="m"),
         density=_number(v, vk, "density", within=DENSITY_RANGE_KG_M3, unit="kg/m^3"),
         width=_number(v, vk, "width", default=beam.width, within=LENGTH_RANGE_M, unit="m"),
-        g_inf=_number(v, vk, "g_inf", within=G_INF_RANGE_PA, unit="Pa"), ghm=ghm,
+        g_inf=_number(v, vk, "g_inf", within=G_INF_RANGE_PA, unit="Pa"),
         temperature_shift=(parse_shift(v["temperature_shift"], f"{vk}.temperature_shift",
                                        _number) if "temperature_shift" in v else None),
         reference_ghm=ghm, fit=_fit(v["fit"], f"{vk}.fit") if "fit" in v else None,
-        poisson_ratio=nu, model=model, adf=terms if model == "adf" else ())
+        poisson_ratio=nu, model=model,
+        **{name: terms if name == model else () for name in MODELS})  # ghm = ..., adf = ...
     if free:
         return _inside(Patch(start=start, length=length, viscoelastic=vem, piezo=None), key,
                        beam, touching)

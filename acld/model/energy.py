@@ -183,8 +183,7 @@ class ElementStiffness:
         single = vectors.ndim == 1
         phi = vectors[:, None] if single else vectors
         k = phi.shape[1]
-        x, z = phi[:self.n_physical], phi[self.n_physical:]
-        q = self._rigid_free(x)
+        q = self._rigid_free(phi[:self.n_physical])
         q_t, q_b, q_f = q
         f_t = np.einsum("eij,ejk->eik", self._k_t, q_t).reshape(q_t.shape[0] * 8, k)
         f_b = np.einsum("eij,ejk->eik", self._k_b, q_b).reshape(q_b.shape[0] * 6, k)
@@ -204,7 +203,6 @@ class ElementStiffness:
                 offset += r
             out[:self.n_physical] += strain_t @ y
         return out[:, 0] if single else out
-
 
     def rounding(self, vectors: np.ndarray) -> np.ndarray:
         """A bound on the rounding of :meth:`apply`, per coordinate and column:

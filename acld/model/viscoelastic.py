@@ -265,3 +265,15 @@ def refuse_first_order(layers, route: str, why: str) -> None:
         if model.first_order:
             raise ModelError(f"{route}: patches[{i}] uses the {model.name!r} viscoelastic "
                              f"model, whose internal coordinates carry no mass; {why}")
+
+
+def full_model_name(layers) -> str:
+    """What the full model of a beam with these layers is called in summaries: "full GHM
+    model", "full ADF model", "full GHM + ADF model" (GHM also for a bare beam).
+
+    Parameters
+    ----------
+    layers : sequence of acld.model.config.ViscoelasticLayer
+    """
+    names = list(dict.fromkeys(layer_model(layer).name for layer in layers)) or ["ghm"]
+    return f"full {' + '.join(n.upper() for n in names)} model"

@@ -62,8 +62,8 @@ import scipy.sparse as sps
 from acld.checks import integer, one_of
 from acld.errors import ModelError, NumericalError
 from acld.model.supports import constrained_pencil
-from acld.modes.modal import (REAL_TOLERANCE, ModalResult, first_order_route,
-                              oscillatory_indices, real_indices, state_matrix)
+from acld.modes.modal import (ModalResult, first_order_route, oscillatory_indices,
+                              real_indices, state_matrix)
 from acld.modes.shiftinvert import (UNIQUE_TOLERANCE, refine_eigenvalues,  # noqa: F401
                                     sparse_pairs)
 from acld.modes.verify import (check_count, check_damping, check_residuals, count_below,
