@@ -10,11 +10,11 @@ import json
 import numpy as np
 import pytest
 import scipy.linalg as sla
+from acld.generated.kernels import adf_modulus
 
 import acld
 from acld.cli.main import main
 from acld.errors import ConfigError, ModelError
-from acld.generated.kernels import adf_modulus
 from acld.model.config import loads_config
 from acld.model.kernels import get_kernels
 from acld.model.viscoelastic import ADFTerm, get_model, layer_modulus

@@ -934,7 +934,8 @@ class SchemaKey:
         TOML table: ``""`` (the top level), ``"beam"``, ``"mesh"``, ``"load"``,
         ``"patches"`` (``[[patches]]``),
         ``"patches.viscoelastic"``, ``"patches.viscoelastic.ghm"`` and
-        ``"patches.viscoelastic.adf"`` (each term of the list), ``"patches.piezo"``, ``"patches.constraint"``.
+        ``"patches.viscoelastic.adf"`` (each term of the list), ``"patches.piezo"``,
+        ``"patches.constraint"``.
     name : str
         The key in that table.
     unit : str

@@ -17,6 +17,15 @@ modulus ``G_R``; ``G*(0)`` for both). Each model provides:
 - whether its internal coordinates are first order (no mass, ``first_order``): the
   eigen-routes then use a state of velocities of the second-order coordinates only
   (:func:`acld.modes.modal.state_matrix`), and routes that cannot are refused.
+
+Adding a model touches: its derivation ``codegen/NAME.py``; ``codegen/generate.py`` (its
+coefficient and modulus kernels, its parameter names, the signature sources);
+``codegen/verify.py`` (its elimination proof); ``generated/`` (regenerated); here, its
+term dataclass and its :data:`MODELS` entry; :mod:`acld.model.config`, the schema (a
+``ViscoelasticLayer`` field holding its terms, its ``SCHEMA`` keys, the docstring's table).
+Its tests: ``tests/test_schema.py``'s base document needs a layer of it to reach its
+terms' table. Nothing else: the assembly, the eigen-routes, the reductions and the
+control laws see only the block factors and the ``first_order`` flag.
 """
 
 from __future__ import annotations
