@@ -181,8 +181,11 @@ def test_every_range_is_documented_in_the_schema():
                                                    "_RANGE_M_PER_V", "_RANGE", "_RANGE_RAD_S",
                                                    "_RANGE_V"))]
     assert len(names) == 9  # POISSON_RANGE (free layers) is the ninth
+    # The schema's table lives in acld.model.schema (config re-exports its names).
+    from acld.model import schema
+
     for name in names + ["MAX_ELEMENTS", "MAX_GHM_TERMS", "MAX_PATCHES", "MAX_CONFIG_BYTES"]:
-        assert name in cfgmod.__doc__, name
+        assert name in schema.__doc__, name
 
 
 def test_real_beams_from_mems_to_civil_scale_are_accepted():
