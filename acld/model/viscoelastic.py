@@ -21,8 +21,9 @@ modulus ``G_R``; ``G*(0)`` for both). Each model provides:
 Adding a model touches: its derivation ``codegen/NAME.py``; ``codegen/generate.py`` (its
 coefficient and modulus kernels, its parameter names, the signature sources);
 ``codegen/verify.py`` (its elimination proof); ``generated/`` (regenerated); here, its
-term dataclass and its :data:`MODELS` entry; :mod:`acld.model.config`, the schema (a
-``ViscoelasticLayer`` field holding its terms, its ``SCHEMA`` keys, the docstring's table).
+term dataclass and its :data:`MODELS` entry; the configuration schema: a field holding
+its terms on :class:`acld.model.layers.ViscoelasticLayer`, and its keys in
+:mod:`acld.model.schema` (``SCHEMA`` and the docstring's table).
 Its tests: ``tests/test_schema.py``'s base document needs a layer of it to reach its
 terms' table. Nothing else: the assembly, the eigen-routes, the reductions and the
 control laws see only the block factors and the ``first_order`` flag.
