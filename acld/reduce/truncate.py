@@ -242,7 +242,8 @@ def truncate_modes(model, modes, n_modes: int = 4, normalisation: str = "referen
     Returns
     -------
     ReducedModel
-        With ``modal_filter`` in the coordinates ``Y = [X'; X]`` of the full model.
+        With ``modal_filter`` in the coordinates ``Y = [X'; X]`` of the full model
+        (``[X_s'; X]`` with first-order coordinates, :func:`acld.modes.modal.state_matrix`).
     """
     from acld.reduce.models import input_names
     from acld.reduce.outputs import build_outputs, select
@@ -253,11 +254,14 @@ def truncate_modes(model, modes, n_modes: int = 4, normalisation: str = "referen
     user = build_outputs(outputs, model.structure)
     wanted = user.with_tip()
     m, k = model.mass, model.stiffness
+    # First-order coordinates (no mass, acld.model.viscoelastic) have no velocity state:
+    # the left eigenvector on Y = [X_s'; X] is [(M phi)_s, -(K phi) / l].
+    second = np.setdiff1d(np.arange(model.n_total), model.first_order)
 
     def quantities(lam, phi):
         rows = phi.T @ forces
         cols = wanted.modal_columns(phi, lam)
-        filters = np.hstack([(m @ phi).T, -(k @ phi).T / lam[:, None]])
+        filters = np.hstack([(m @ phi)[second].T, -(k @ phi).T / lam[:, None]])
         return rows, cols, filters
 
     lam = modes.eigenvalues
@@ -268,7 +272,7 @@ def truncate_modes(model, modes, n_modes: int = 4, normalisation: str = "referen
           else None)
     c_lam, c_rows, c_cols, c_filters = (np.zeros(0), np.zeros((0, forces.shape[1])),
                                         np.zeros((len(wanted.outputs), 0)),
-                                        np.zeros((0, 2 * model.n_total)))
+                                        np.zeros((0, second.size + model.n_total)))
     if creep_modes and modes.creep_eigenvalues.size:
         c_lam = modes.creep_eigenvalues.astype(complex)
         c_rows, c_cols, c_filters = quantities(c_lam, modes.creep_vectors)
