@@ -396,12 +396,42 @@ def assemble_modal_model(data: ModalData, d_matrix, input_names, output_names,
     -------
     ReducedModel
     """
+    a, b, c, filters, scale = _modal_blocks(data, normalisation, reference_displacement)
+    d = np.array(d_matrix, dtype=float, copy=True)
+    if static_correction:
+        reduced_dc = d - c @ np.linalg.solve(a, b)
+        rows = [TIP_DISPLACEMENT] if static_rows is None else np.asarray(static_rows)
+        d[rows] += (np.asarray(dc_gain) - reduced_dc)[rows]
+    k = data.eigenvalues.size
+    lam = data.eigenvalues
+    mag = np.abs(lam)
+    return ReducedModel(
+        a=a, b=b, c=c, d=d, eigenvalues=lam, frequencies_hz=mag / (2 * np.pi),
+        damping_ratios=-lam.real / mag, state_scale=scale,
+        voltage_scale=reference_voltage if normalisation == "reference" else 1.0,
+        normalisation=normalisation, static_correction=bool(static_correction),
+        input_names=tuple(input_names), output_names=tuple(output_names),
+        output_units=(tuple(output_units) if output_units is not None
+                      else tuple(output_unit(n) for n in output_names)),
+        state_names=_state_names(k) + tuple(f"creep {r:.4g}/s displacement"
+                                            for r in data.creep_eigenvalues),
+        reference_displacement=(reference_displacement if normalisation == "reference"
+                                else 1.0),
+        modal_filter=filters)
+
+
+def _modal_blocks(data: ModalData, normalisation, reference_displacement):
+    """``A, B, C``, the modal filter and the state scale of the real modal model.
+
+    Each complex pair gives a 2x2 block of Eq. (31) (displacement and velocity of the
+    mode), each real creep eigenvalue one state; the states are then scaled by
+    ``S = diag(scale)``: ``A_hat = S^-1 A S``, ``B_hat = S^-1 B``, ``C_hat = C S``.
+    """
     k = data.eigenvalues.size
     n_creep = data.creep_eigenvalues.size
-    n_in = data.rows.shape[1]
     size = 2 * k + n_creep
     a = np.zeros((size, size))
-    b = np.zeros((size, n_in))
+    b = np.zeros((size, data.rows.shape[1]))
     c = np.zeros((data.cols.shape[0], size))
     filters = np.zeros((size, data.filters.shape[1]))
     scale = np.ones(size)
@@ -409,12 +439,7 @@ def assemble_modal_model(data: ModalData, d_matrix, input_names, output_names,
         sigma, omega = mu.real, mu.imag
         col, row, psi = data.cols[:, j], data.rows[j], data.filters[j]
         if normalisation == "reference":
-            tip = col[TIP_DISPLACEMENT]
-            if abs(tip) <= 1e-12 * max(np.max(np.abs(data.cols[TIP_DISPLACEMENT])), 1e-300):
-                raise NumericalError(f"truncation: mode {j + 1} ({omega / 2 / np.pi:.2f} Hz) "
-                                     f"has no tip displacement (|C phi| = {abs(tip):.2e}); "
-                                     f"use normalisation='unit'")
-            factor = (-0.5j / omega) / tip  # then C_tip phi = -i / (2 omega): z1 = tip disp
+            factor = _reference_factor(data, j, col, omega)
             scale[2 * j:2 * j + 2] = [reference_displacement, abs(mu) * reference_displacement]
         else:
             factor = data.unit[j]
@@ -435,28 +460,15 @@ def assemble_modal_model(data: ModalData, d_matrix, input_names, output_names,
         filters[j] = data.creep_filters[i] * tip
         if normalisation == "reference":
             scale[j] = reference_displacement
-    # Scaled states x_hat = S^-1 z: A_hat = S^-1 A S, B_hat = S^-1 B, C_hat = C S.
     a = a * scale[None, :] / scale[:, None]
-    b = b / scale[:, None]
-    filters = filters / scale[:, None]
-    c = c * scale[None, :]
-    d = np.array(d_matrix, dtype=float, copy=True)
-    if static_correction:
-        reduced_dc = d - c @ np.linalg.solve(a, b)
-        rows = [TIP_DISPLACEMENT] if static_rows is None else np.asarray(static_rows)
-        d[rows] += (np.asarray(dc_gain) - reduced_dc)[rows]
-    lam = data.eigenvalues
-    mag = np.abs(lam)
-    return ReducedModel(
-        a=a, b=b, c=c, d=d, eigenvalues=lam, frequencies_hz=mag / (2 * np.pi),
-        damping_ratios=-lam.real / mag, state_scale=scale,
-        voltage_scale=reference_voltage if normalisation == "reference" else 1.0,
-        normalisation=normalisation, static_correction=bool(static_correction),
-        input_names=tuple(input_names), output_names=tuple(output_names),
-        output_units=(tuple(output_units) if output_units is not None
-                      else tuple(output_unit(n) for n in output_names)),
-        state_names=_state_names(k) + tuple(f"creep {r:.4g}/s displacement"
-                                            for r in data.creep_eigenvalues),
-        reference_displacement=(reference_displacement if normalisation == "reference"
-                                else 1.0),
-        modal_filter=filters)
+    return a, b / scale[:, None], c * scale[None, :], filters / scale[:, None], scale
+
+
+def _reference_factor(data: ModalData, j: int, col, omega: float) -> complex:
+    """The factor that makes mode ``j``'s first state its tip displacement (m)."""
+    tip = col[TIP_DISPLACEMENT]
+    if abs(tip) <= 1e-12 * max(np.max(np.abs(data.cols[TIP_DISPLACEMENT])), 1e-300):
+        raise NumericalError(f"truncation: mode {j + 1} ({omega / 2 / np.pi:.2f} Hz) "
+                             f"has no tip displacement (|C phi| = {abs(tip):.2e}); "
+                             f"use normalisation='unit'")
+    return (-0.5j / omega) / tip  # then C_tip phi = -i / (2 omega): z1 = tip disp
