@@ -3,7 +3,6 @@ robustness, disk margins and the H-infinity law, each against a reference built 
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import re
 from importlib import resources
@@ -13,7 +12,7 @@ import pytest
 
 import acld
 from acld.cli.main import main
-from acld.control.laws import LAWS, load_controller
+from acld.control.laws import load_controller
 from acld.control.verify import disk_margin_from_alpha, disk_margins_from_response
 
 S1_TEXT = resources.files("acld.data").joinpath("structure1.toml").read_text()

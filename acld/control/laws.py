@@ -28,7 +28,7 @@ from typing import Callable
 
 import numpy as np
 
-from acld.errors import AcldError, ModelError
+from acld.errors import ModelError
 
 #: Format tag of a controller file of a law other than ``lqg`` (whose files keep
 #: ``acld.control.lqg.FORMAT``).
