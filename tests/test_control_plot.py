@@ -194,3 +194,18 @@ def test_a_rank_one_mimo_loop_names_its_zero_singular_value():
     # sigma_1 of u v^T is |u| |v| (the outer product's only singular value).
     expected = np.linalg.norm(u[:, :, 0], axis=1) * np.hypot(0.3, 0.2)
     assert np.allclose(drawn[0].get_ydata(), expected, rtol=1e-12)
+
+
+@pytest.mark.skipif(not __import__("os").path.isdir("/proc/self"), reason="needs Linux /proc")
+def test_plot_folder_that_cannot_be_created_refused_before_any_work(tmp_path, capsys):
+    # /proc takes no new folder, even for root (for whom os.access always says writable):
+    # before the fix the controller was written, then mkdir raised a traceback (exit 1).
+    rc = main(["control", "--paper", "structure1", "--law", "ppf", "--output",
+               str(tmp_path / "c.npz"), "--plot", "/proc/acld-no-such-folder"])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert len(err.strip().splitlines()) == 1
+    assert err.startswith("acld: error: --plot: cannot create a folder in /proc")
+    assert not (tmp_path / "c.npz").exists()
+    rc = main(["lqr", "--paper", "structure1", "--plot", "/proc/acld-no-such-folder"])
+    assert rc == 2 and "--plot: cannot create a folder in /proc" in capsys.readouterr().err

@@ -65,6 +65,15 @@ def check_figure_folder(folder, option: str = "--plot") -> Path:
         raise OutputError(f"{option}: folder {where} does not exist")
     if not os.access(where, os.W_OK | os.X_OK):
         raise OutputError(f"{option}: folder {where} is not writable")
+    # os.access says yes to root everywhere (/proc, /sys, a read-only mount): make and
+    # remove a probe folder there, so that mkdir cannot fail after the controller is written.
+    import tempfile
+
+    try:
+        os.rmdir(tempfile.mkdtemp(prefix=".acld-probe-", dir=where))
+    except OSError as exc:
+        raise OutputError(f"{option}: cannot create a folder in {where} "
+                          f"({exc.strerror})") from None
     for name in LQR_FIGURES:
         if (folder / name).is_dir():
             raise OutputError(f"{option}: {folder / name} is a folder, not a figure file")
