@@ -99,3 +99,18 @@ def test_si_adapter_gives_acld_gain_in_volts(reduction):
     two = two_patch_model()
     r = two.si_voltage_weight([0.01, 0.02])
     np.testing.assert_allclose(np.diag(r), np.array([0.01, 0.02]) / two.voltage_scale ** 2)
+
+
+@pytest.mark.parametrize("rate, rule", [("1e-300", ">= 0.001"), ("1e300", "<= 1e+09"),
+                                        ("0", ">= 0.001"), ("inf", "finite")])
+def test_reduce_sample_rate_out_of_range_refused_before_any_work(tmp_path, rate, rule):
+    # 1e-300 Hz made expm overflow (a traceback, exit 1); 1e300 Hz wrote Ad == I exactly
+    # (the float64 rounding of expm(A dt) at dt = 1e-300 s) with exit 0.
+    out = tmp_path / "beam.npz"
+    run = subprocess.run([sys.executable, "-m", "acld", "reduce", "--paper", "structure1",
+                          "--output", str(out), f"--sample-rate={rate}"],
+                         capture_output=True, text=True)
+    assert run.returncode == 2, run.stderr
+    assert run.stderr.strip().splitlines() == [run.stderr.strip()]
+    assert run.stderr.startswith("acld: error: --sample-rate: must be ") and rule in run.stderr
+    assert not out.exists()

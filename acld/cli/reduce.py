@@ -55,7 +55,7 @@ def arguments(p) -> None:
     p.add_argument("--sample-rate", type=float, default=None, metavar="HZ",
                    help="also write the model sampled at this rate (Hz) with a zero-order "
                         "hold (each input held over a sample): Ad, Bd, dt, sample_rate_hz "
-                        "beside A, B in --output")
+                        "beside A, B in --output; 1e-3..1e9 Hz")
     json_argument(p)
     reduction_arguments(p, method_flag=True)
 
@@ -196,6 +196,10 @@ def _warnings(args, model, report, discrete) -> None:
                   f"from the piezo voltage", file=sys.stderr)
 
 
+#: Accepted ``--sample-rate`` values (Hz), inclusive.
+SAMPLE_RATE_RANGE_HZ = (1e-3, 1e9)
+
+
 def _check_sample_rate(args) -> None:
     """``--sample-rate``: a positive rate, and an ``--output`` to write the model to."""
     if args.sample_rate is None:
@@ -203,7 +207,10 @@ def _check_sample_rate(args) -> None:
     from acld.checks import number
     from acld.errors import ModelError
 
-    number("--sample-rate", args.sample_rate, positive=True)
+    # Beyond these the sampled model is meaningless in float64: at 1e300 Hz Ad rounds to I
+    # exactly, at 1e-300 Hz expm overflows (a traceback); any real target lies between.
+    number("--sample-rate", args.sample_rate, minimum=SAMPLE_RATE_RANGE_HZ[0],
+           maximum=SAMPLE_RATE_RANGE_HZ[1])
     if args.output is None:
         raise ModelError("--sample-rate: give --output too (the sampled model is written "
                          "beside the continuous one)")
