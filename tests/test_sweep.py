@@ -133,6 +133,13 @@ def test_grid_is_the_full_product_last_key_fastest():
         grid([parse_vary("a=0:1:2000"), parse_vary("b=0:1:2000")])
     with pytest.raises(ModelError, match="NUM: must be <= 1000000"):
         parse_vary("a=0:1:1000000000")
+    # The same count in exponent form meets the same rule (it read "must be an integer,
+    # got 1000000000.0"), and 1e1 is ten points: 0, 1/9, ..., 1 (np.linspace's definition).
+    with pytest.raises(ModelError, match=r"NUM: must be <= 1000000 \(got 1000000000\)"):
+        parse_vary("a=0:1:1e9")
+    # (linspace forms i * (1/9), i / 9 rounds once: a few ulps apart.)
+    assert parse_vary("a=0:1:1e1").values == pytest.approx([i / 9 for i in range(10)],
+                                                           rel=1e-15, abs=0)
 
 
 @pytest.mark.parametrize("key, match", [

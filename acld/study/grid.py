@@ -282,6 +282,8 @@ def parse_vary(text: str, option: str = "--vary") -> Variation:
             raise ModelError(f"{name}: must be START:STOP:NUM or v1,v2,... (got {spec!r})")
         start, stop = (float(_parse_number(name, p)) for p in parts[:2])
         count = _parse_number(f"{name} NUM", parts[2])
+        if isinstance(count, float) and count.is_integer():
+            count = int(count)  # "1e3" is a count; so is "1e9", refused by the cap below
         count = integer(f"{name} NUM", count, minimum=1, maximum=MAX_POINTS)
         values = tuple(float(v) for v in np.linspace(start, stop, count))
     else:
