@@ -209,3 +209,15 @@ def test_plot_folder_that_cannot_be_created_refused_before_any_work(tmp_path, ca
     assert not (tmp_path / "c.npz").exists()
     rc = main(["lqr", "--paper", "structure1", "--plot", "/proc/acld-no-such-folder"])
     assert rc == 2 and "--plot: cannot create a folder in /proc" in capsys.readouterr().err
+
+
+def test_plot_folder_name_too_long_refused_before_any_work(tmp_path, capsys):
+    # 300 bytes, beyond every common file system's 255 (it was an OSError traceback after
+    # the controller had been written); the probe leaves no folder behind.
+    rc = main(["control", "--paper", "structure1", "--law", "ppf", "--output",
+               str(tmp_path / "c.npz"), "--plot", str(tmp_path / ("x" * 300))])
+    err = capsys.readouterr().err
+    assert rc == 2 and len(err.strip().splitlines()) == 1
+    assert err.startswith("acld: error: --plot: cannot create a folder named ")
+    assert "(File name too long)" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == []

@@ -58,6 +58,11 @@ def check_figure_folder(folder, option: str = "--plot") -> Path:
     if folder is None or str(folder) == "":
         raise OutputError(f"{option}: must be a folder name, got an empty string")
     folder = Path(folder)
+    try:
+        folder.exists()
+    except OSError as exc:  # a name too long raises here, not "False"
+        raise OutputError(f"{option}: cannot create a folder named {str(folder)[:60]}... "
+                          f"({exc.strerror})") from None
     if folder.exists() and not folder.is_dir():
         raise OutputError(f"{option}: {folder} is a file, not a folder")
     where = folder if folder.is_dir() else (folder.parent if str(folder.parent) else Path("."))
@@ -65,12 +70,17 @@ def check_figure_folder(folder, option: str = "--plot") -> Path:
         raise OutputError(f"{option}: folder {where} does not exist")
     if not os.access(where, os.W_OK | os.X_OK):
         raise OutputError(f"{option}: folder {where} is not writable")
-    # os.access says yes to root everywhere (/proc, /sys, a read-only mount): make and
-    # remove a probe folder there, so that mkdir cannot fail after the controller is written.
+    # os.access says yes to root everywhere (/proc, /sys, a read-only mount), and says
+    # nothing of a name too long: make and remove the folder itself (or a probe inside it),
+    # so that nothing fails after the controller is written.
     import tempfile
 
     try:
-        os.rmdir(tempfile.mkdtemp(prefix=".acld-probe-", dir=where))
+        if folder.is_dir():
+            os.rmdir(tempfile.mkdtemp(prefix=".acld-probe-", dir=folder))
+        else:
+            folder.mkdir()
+            folder.rmdir()
     except OSError as exc:
         raise OutputError(f"{option}: cannot create a folder in {where} "
                           f"({exc.strerror})") from None
