@@ -35,27 +35,41 @@ def _base() -> dict:
                "constraint": {"thickness": 0.0005, "youngs_modulus": 7.0e10,
                               "density": 2700.0, "width": 0.0127}}
     doc["patches"].append(passive)
+    # A third, ADF patch (model = "adf"), so that its terms' table is reachable too.
+    adf = copy.deepcopy(passive)
+    adf.update(start=0.0, length=0.05)
+    del adf["viscoelastic"]["ghm"]
+    adf["viscoelastic"].update(model="adf", adf=[{"delta": 5.0, "omega": 2.0e3}])
+    doc["patches"].append(adf)
     return doc
 
 
-def _patch_index(table: str) -> int:
-    """The passive patch (index 1) holds [patches.constraint]; the active one the rest."""
+#: Keys that only an ADF layer has (the ADF patch, index 2, holds them).
+_ADF_KEYS = {"adf"}
+
+
+def _patch_index(table: str, name: str = "") -> int:
+    """The passive patch (index 1) holds [patches.constraint], the ADF patch (2) the ADF
+    keys; the active one the rest."""
+    if table.startswith("patches.viscoelastic.adf") or (table == "patches.viscoelastic"
+                                                        and name in _ADF_KEYS):
+        return 2
     return 1 if table.startswith("patches.constraint") else 0
 
 
-def _table(doc: dict, table: str) -> dict:
+def _table(doc: dict, table: str, name: str = "") -> dict:
     node = doc
     for part in filter(None, table.split(".")):
         node = node[part]
         if isinstance(node, list):
-            node = node[_patch_index(table) if part == "patches" else 0]
+            node = node[_patch_index(table, name) if part == "patches" else 0]
     return node
 
 
 def _full_key(table: str, name: str) -> str:
     """The key as the validator's messages spell it: patches[0].viscoelastic.ghm[0].alpha."""
     parts = table.split(".") if table else []
-    index = {"patches": _patch_index(table), "ghm": 0}
+    index = {"patches": _patch_index(table, name), "ghm": 0, "adf": 0}
     spelled = ".".join(f"{p}[{index[p]}]" if p in index else p for p in parts)
     return f"{spelled}.{name}" if spelled else name
 
@@ -113,7 +127,7 @@ def test_schema_range_is_the_enforced_range(key):
         return
     for value in (high * 10, low / 10):
         doc = _base()
-        _table(doc, key.table)[key.name] = value
+        _table(doc, key.table, key.name)[key.name] = value
         with pytest.raises(ConfigError) as err:
             parse_config(doc)
         message = str(err.value)
@@ -125,7 +139,7 @@ def test_keys_resolved_on_load_are_refused_by_the_validator():
     # parse_config never expands them: it names each as resolved when a file is read.
     for key in (k for k in SCHEMA if k.on_load):
         doc = _base()
-        _table(doc, key.table)[key.name] = "x"
+        _table(doc, key.table, key.name)[key.name] = "x"
         with pytest.raises(ConfigError, match="resolved when a configuration file is read"):
             parse_config(doc)
 
@@ -133,7 +147,7 @@ def test_keys_resolved_on_load_are_refused_by_the_validator():
 @pytest.mark.parametrize("key", VALIDATED, ids=lambda k: f"{k.table}.{k.name}")
 def test_schema_required_keys_are_the_validator_required_keys(key):
     doc = _base()
-    table = _table(doc, key.table)
+    table = _table(doc, key.table, key.name)
     # The base has every required key; an optional one it lacks is trivially optional.
     assert key.name in table or key.default is not None
     table.pop(key.name, None)
