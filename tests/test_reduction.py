@@ -405,3 +405,22 @@ def test_condensation_stop_message_says_a_growing_error_grows():
     assert "does not fall (it grows by a factor 1.2000 per iteration)" in text
     assert "cannot be reached" in text and "inf" not in text
     assert "modes --model full" in text and "multi-term" not in text
+
+
+def test_a_bare_beam_condenses_to_itself_without_dividing_by_its_zero_damping():
+    # The reviewer's case: `acld modes bare.toml --model condensed` printed NumPy's
+    # "invalid value encountered in divide" (the damping error divided by a damping of 0).
+    # Reference: a beam with no viscoelastic layer has D = 0, so every mode's damping
+    # ratio is exactly 0 and there is nothing to condense (no dissipation coordinates).
+    import warnings
+    model = acld.build_model(dataclasses.replace(acld.paper_config("bare"), elements=8))
+    assert model.n_dissipation == 0
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        cond = condense_dissipation_coordinates(model, n_modes=4)
+    assert cond.iterations == 0
+    assert np.max(np.abs(cond.modes.damping_ratios)) < 1e-12
+    # Absolute damping error on undamped modes: 0 to rounding; frequencies are the dense and
+    # the full model's solution of one pencil, equal to the eigen-solver's accuracy (1e-8).
+    assert cond.damping_error < 1e-12
+    assert cond.frequency_error < 1e-8

@@ -137,9 +137,22 @@ def _errors(modes: ModalResult, reference: ModalResult) -> tuple[float, float]:
     if modes.eigenvalues.size < reference.eigenvalues.size:
         return np.inf, np.inf
     pick = matched(modes, reference)
-    f = np.max(np.abs(modes.frequencies_hz[pick] / reference.frequencies_hz - 1))
-    z = np.max(np.abs(modes.damping_ratios[pick] / reference.damping_ratios - 1))
-    return float(f), float(z)
+    f = _relative(modes.frequencies_hz[pick], reference.frequencies_hz)
+    z = _relative(modes.damping_ratios[pick], reference.damping_ratios)
+    return f, z
+
+
+def _relative(value: np.ndarray, exact: np.ndarray) -> float:
+    """Largest error of ``value`` relative to ``exact``, absolute where ``exact`` is 0.
+
+    An undamped mode (a bare beam, or a span without treatment) has a damping ratio of 0:
+    a relative error is undefined there, and the absolute one is what a user compares.
+    """
+    err = np.abs(value - exact)
+    scale = np.abs(exact)
+    nonzero = scale > 0
+    err[nonzero] /= scale[nonzero]
+    return float(np.max(err, initial=0.0))
 
 
 def condense_dissipation_coordinates(model: GHMModel, n_modes: int = 4,
@@ -195,7 +208,7 @@ def condense_dissipation_coordinates(model: GHMModel, n_modes: int = 4,
     if model.n_dissipation == 0:
         modes = modal_analysis(m, d, k)
         f_err, z_err = _errors(modes, reference)
-        step = CondensationStep(0, f_err, z_err if np.isfinite(z_err) else 0.0, 0.0)
+        step = CondensationStep(0, f_err, z_err, 0.0)
         return CondensedModel(model, m, d, k, force.copy(), np.zeros((0, n)), 0, (step,),
                               modes, reference)
 
