@@ -71,6 +71,30 @@ def test_cli_reduce_writes_a_loadable_model(tmp_path, capsys):
     assert summary["controllable"] and summary["method"] == "modal"
 
 
+def test_a_bare_beams_model_written_by_reduce_is_read_back(tmp_path, capsys):
+    # The reviewer's case: `acld reduce bare.toml --output bare.npz` wrote a file (B 8 x 1,
+    # the disturbance only) that load_model refused with "m >= 2". A beam without a piezo
+    # patch has a legitimate model with the tip force as its only input (README).
+    out = tmp_path / "bare.npz"
+    assert main(["reduce", "--paper", "bare", "--output", str(out), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    model = load_model(out)
+    assert model.b.shape == (8, 1) and model.n_voltages == 0
+    assert model.input_names == ("tip force (N)",)
+    np.testing.assert_allclose(model.frequencies_hz, summary["frequencies_hz"])
+    # Reference: Euler-Bernoulli cantilever, f1 = (1.875104^2 / 2 pi) sqrt(EI / rho A L^4)
+    # (Table 1's bare beam); 8 cubic elements are within 1e-4 of it in the first mode.
+    e, rho, length, t = 7.1e10, 2700.0, 0.2616, 0.002286
+    f1 = 1.8751040687 ** 2 / (2 * np.pi) * np.sqrt(e * t ** 2 / 12 / (rho * length ** 4))
+    assert abs(model.frequencies_hz[0] / f1 - 1) < 1e-4
+    mat = tmp_path / "bare.mat"
+    assert main(["reduce", "--paper", "bare", "--output", str(mat)]) == 0
+    assert "no piezo patch" in capsys.readouterr().err
+    import scipy.io
+    m = scipy.io.loadmat(mat)
+    assert m["B"].shape == (8, 1) and m["voltage_columns"].size == 0
+
+
 def test_cli_reduce_bad_output_folder(tmp_path, capsys):
     code = main(["reduce", "--paper", "structure1", "--output", str(tmp_path / "x" / "m.npz")])
     assert code == 2
@@ -325,7 +349,7 @@ def test_load_refuses_wrong_shapes(tmp_path, saved):
     cases = {
         "A: must be a square": dict(A=a[:, :-1]),
         "B: must be n x m": dict(B=b[:-1]),
-        "B: must be n x m with n = 6 and m >= 2": dict(B=b[:, :1], D=d[:, :1]),
+        "B: must be n x m with n = 6 and m >= 1": dict(B=b[:, :0], D=d[:, :0]),
         "C: must be p x n": dict(C=c[:, :-1]),
         f"D: must have shape (2, {m})": dict(D=d[:, :-1]),
         "eigenvalues: must be a vector of 1 to n/2": dict(

@@ -5,6 +5,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from acld.cli.options import (
     json_argument,
     library_default,
@@ -176,7 +178,8 @@ def _print_text(args, name, red, report, discrete, summary) -> None:
               f"{skipped['physical_share']:.2e})")
     for i, (f, z, g) in enumerate(zip(model.frequencies_hz, model.damping_ratios,
                                       report.gramian), 1):
-        print(f"  mode {i}: {f:10.3f} Hz  damping {100 * z:8.4f}%  gramian {g:.3e}")
+        gram = f"{g:.3e}" if np.isfinite(g) else "n/a (undamped)"
+        print(f"  mode {i}: {f:10.3f} Hz  damping {100 * z:8.4f}%  gramian {gram}")
     if args.output is not None:
         print(f"wrote {args.output}" + ("" if discrete is None else
               f" (with Ad, Bd: zero-order hold at {discrete.sample_rate_hz:g} Hz, "
@@ -189,6 +192,12 @@ def _warnings(args, model, report, discrete) -> None:
         print(f"acld: warning: --sample-rate {args.sample_rate:g} Hz is below twice the "
               f"highest retained mode ({model.frequencies_hz.max():.4g} Hz): that mode "
               f"aliases", file=sys.stderr)
+    if model.n_voltages == 0:
+        # A bare or passive beam: a model of the structure, with nothing to control; not
+        # four "uncontrollable" modes.
+        print("acld: note: the beam has no piezo patch: the model's only input is the "
+              "disturbance force (nothing to control)", file=sys.stderr)
+        return
     for kind, modes in (("uncontrollable", report.uncontrollable),
                         ("unobservable", report.unobservable)):
         if modes:

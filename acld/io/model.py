@@ -58,6 +58,11 @@ def units_note(model: ReducedModel, first_index: int = 0) -> str:
     str
     """
     nv, k = model.n_voltages, first_index
+    if nv == 0:
+        # A beam without a piezo patch (bare, or passive treatments only): a legitimate
+        # model of the structure, with nothing to control.
+        return (f"B and D: column {model.disturbance_column + k} = disturbance force (N); "
+                f"no patch voltage (the beam has no piezo patch): nothing to control.")
     voltages = (f"column {k}" if nv == 1 else f"columns {k}..{k + nv - 1}")
     return (f"B and D: {voltages} = patch voltage (V), column {model.disturbance_column + k} "
             f"= disturbance force (N, not a control input). R weighs the voltage in units "
@@ -288,7 +293,8 @@ def load_model(path: str | Path) -> ReducedModel:
     The file is untrusted: its type, size and the archive's declared uncompressed size
     (at most :data:`MAX_MODEL_BYTES`) are checked before anything is read, each array's
     header before its data; then ``A`` must be real ``n x n``, ``B`` real ``n x m``
-    (``m >= 2``: voltages in V, then the disturbance in N), ``C`` real ``p x n``, ``D``
+    (``m >= 1``: the voltages in V, none for a beam without a piezo patch, then the
+    disturbance in N), ``C`` real ``p x n``, ``D``
     real ``p x m``, ``eigenvalues`` (real or complex), ``frequencies_hz`` and
     ``damping_ratios`` of one length ``k`` with ``2 k <= n``, ``state_scale`` of length
     ``n``, all finite, and the metadata a JSON object of this format version with as
@@ -349,9 +355,10 @@ def _dimensions(path: Path, arrays: dict) -> tuple[int, int, int]:
     if a.ndim != 2 or a.shape[0] != a.shape[1] or a.shape[0] == 0:
         _fail(path, f"A: must be a square n x n matrix, n >= 1 (got shape {a.shape})")
     n = a.shape[0]
-    if b.ndim != 2 or b.shape[0] != n or b.shape[1] < 2:
-        _fail(path, f"B: must be n x m with n = {n} and m >= 2 (voltages, then the "
-                    f"disturbance; got shape {b.shape})")
+    # m = 1 is a beam without a piezo patch: the disturbance force is its only input.
+    if b.ndim != 2 or b.shape[0] != n or b.shape[1] < 1:
+        _fail(path, f"B: must be n x m with n = {n} and m >= 1 (the voltages, if any, then "
+                    f"the disturbance; got shape {b.shape})")
     if c.ndim != 2 or c.shape[1] != n or c.shape[0] == 0:
         _fail(path, f"C: must be p x n with n = {n}, p >= 1 (got shape {c.shape})")
     return n, b.shape[1], c.shape[0]
