@@ -41,6 +41,28 @@ def test_zoh_model_matches_scipy_cont2discrete(reduction, rate):
         assert np.array_equal(d.c, cd) and np.array_equal(d.d, dd)
 
 
+@pytest.mark.parametrize("rate", [1e-300, 1e300, 1e-3 * (1 - 1e-9), 1e9 * (1 + 1e-9)])
+def test_to_discrete_refuses_a_sample_period_float64_cannot_hold(reduction, rate):
+    # The reviewer's case: model.to_discrete(1e-300) was a traceback from SciPy's expm
+    # (overflow at dt = 1e300 s); the library now checks what the CLI checks.
+    with pytest.raises(acld.ModelError, match=r"sample_rate_hz: must be within "
+                                              r"0\.001\.\.1e\+09 Hz, i\.e\. dt = "):
+        reduction.reduced.to_discrete(rate)
+
+
+@pytest.mark.parametrize("rate", [1e-3, 1e9])
+def test_to_discrete_accepts_the_ends_of_its_range(reduction, rate):
+    # Reference: ZOH of a stable A over dt = 1000 s decays to ~0 (mode 1's exp(-zeta w dt)
+    # underflows); over dt = 1 ns, A_d = I + A dt to first order (|A dt| ~ 1e-5).
+    d = reduction.reduced.to_discrete(rate)
+    a = reduction.reduced.a
+    assert d.dt == 1 / rate and np.all(np.isfinite(d.a)) and np.all(np.isfinite(d.b))
+    if rate == 1e9:
+        np.testing.assert_allclose(d.a, np.eye(len(a)) + a * d.dt, rtol=0, atol=1e-9)
+    else:
+        assert np.abs(d.a).max() < 1e-12
+
+
 def test_reduce_sample_rate_writes_the_sampled_model(tmp_path):
     for suffix in (".npz", ".mat"):
         out = tmp_path / f"beam{suffix}"

@@ -17,6 +17,7 @@ from acld.cli.options import (
     reduction_arguments,
 )
 from acld.io.formats import FIGURE_SUFFIXES, MODEL_SUFFIXES
+from acld.reduce.models import SAMPLE_RATE_RANGE_HZ as _SAMPLE_RATE_RANGE_HZ
 
 #: One line of ``acld --help``.
 HELP = ("reduced modal model: the full GHM model's lowest modes (--method condensation: "
@@ -205,8 +206,8 @@ def _warnings(args, model, report, discrete) -> None:
                   f"from the piezo voltage", file=sys.stderr)
 
 
-#: Accepted ``--sample-rate`` values (Hz), inclusive.
-SAMPLE_RATE_RANGE_HZ = (1e-3, 1e9)
+#: Accepted ``--sample-rate`` values (Hz), inclusive: the library's rule.
+SAMPLE_RATE_RANGE_HZ = _SAMPLE_RATE_RANGE_HZ
 
 
 def _check_sample_rate(args) -> None:
@@ -216,8 +217,7 @@ def _check_sample_rate(args) -> None:
     from acld.checks import number
     from acld.errors import ModelError
 
-    # Beyond these the sampled model is meaningless in float64: at 1e300 Hz Ad rounds to I
-    # exactly, at 1e-300 Hz expm overflows (a traceback); any real target lies between.
+    # The library's range (acld.reduce.models.SAMPLE_RATE_RANGE_HZ), named as the option.
     number("--sample-rate", args.sample_rate, minimum=SAMPLE_RATE_RANGE_HZ[0],
            maximum=SAMPLE_RATE_RANGE_HZ[1])
     if args.output is None:

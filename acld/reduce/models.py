@@ -287,12 +287,12 @@ class ReducedModel(_InputRoles):
         Raises
         ------
         ModelError
-            For a rate that is not a positive finite number.
+            For a rate that is not a finite number within :data:`SAMPLE_RATE_RANGE_HZ`
+            (a sample period ``dt`` from 1e-9 s to 1000 s).
         """
         import scipy.linalg as sla
 
-        rate = number("sample_rate_hz", sample_rate_hz, positive=True)
-        dt = 1.0 / rate
+        dt = sample_period(sample_rate_hz)
         n, m = self.b.shape
         block = np.zeros((n + m, n + m))
         block[:n, :n], block[:n, n:] = self.a, self.b
@@ -365,6 +365,38 @@ class ReducedModel(_InputRoles):
         return control.ss(self.a, self.b, self.c, self.d, inputs=list(self.input_names),
                           outputs=[n.replace(".", "p") for n in self.output_names],
                           states=list(self.state_names))
+
+
+#: Accepted sample rates (Hz), inclusive: ``dt`` from 1e-9 s to 1000 s. Beyond these the
+#: sampled model is meaningless in float64: at 1e300 Hz ``A_d`` rounds to ``I`` exactly, at
+#: 1e-300 Hz ``expm`` overflows; any real-time target lies between.
+SAMPLE_RATE_RANGE_HZ = (1e-3, 1e9)
+
+
+def sample_period(sample_rate_hz) -> float:
+    """The sample period ``dt = 1 / sample_rate_hz`` (s) of a rate checked to be in range.
+
+    Parameters
+    ----------
+    sample_rate_hz : float
+        Samples per second, within :data:`SAMPLE_RATE_RANGE_HZ`.
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    ModelError
+        Naming ``sample_rate_hz``, ``dt`` and the rule.
+    """
+    rate = number("sample_rate_hz", sample_rate_hz, positive=True)
+    low, high = SAMPLE_RATE_RANGE_HZ
+    if not low <= rate <= high:
+        raise ModelError(f"sample_rate_hz: must be within {low:g}..{high:g} Hz, i.e. "
+                         f"dt = 1/sample_rate_hz within {1 / high:g}..{1 / low:g} s (got "
+                         f"{rate:g} Hz, dt = {1 / rate:g} s)")
+    return 1.0 / rate
 
 
 @dataclass(frozen=True)
