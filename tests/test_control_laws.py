@@ -38,7 +38,7 @@ def loop_from_ghm(full: acld.GHMModel, ctrl) -> np.ndarray:
     sense = np.zeros((len(ctrl.sensors), 2 * n))
     for i, s in enumerate(ctrl.sensors):
         if s.startswith("charge_"):
-            sense[i, :n] = full.piezo_force[:, int(s.split("_")[1]) - 1]
+            sense[i, :n] = full.piezo_force[:, int(s.split("_")[1])]
             continue
         sense[i, full.tip_dof if s == "tip_displacement" else n + full.tip_dof] = 1.0
     drive = np.vstack([np.zeros((n, full.piezo_force.shape[1])), minv @ full.piezo_force])
@@ -204,7 +204,7 @@ def test_vem_scale_refusal_names_the_scale(tmp_path, capsys):
      "--sensor: 'strain@0.3': X must lie on the beam, 0 <= X <= 0.2616 m"),
     (["--law", "lqg", "--sensor", "pressure@0.1"], "--sensor: 'pressure@0.1' is not an output"),
     (["--law", "lqg", "--sensor", "velocity@x"], "--sensor: 'velocity@x': the position"),
-    (["--law", "lqg", "--sensor", "charge,charge_1"], "--sensor: 'charge_1' is listed twice"),
+    (["--law", "lqg", "--sensor", "charge,charge_0"], "--sensor: 'charge_0' is listed twice"),
 ])
 def test_control_bad_arguments(capsys, tmp_path, argv, message):
     out = tmp_path / "c.npz"
@@ -223,12 +223,12 @@ def test_ppf_through_acld_control_text_and_json(tmp_path, capsys, beam):
     base = ["control", str(files[beam]), "--law", "ppf", "--output", str(out)]
     assert main(base) == 0
     text = capsys.readouterr().out
-    assert "sensor charge_1" in text and "every g_inf x 2: stable" in text
+    assert "sensor charge_0" in text and "every g_inf x 2: stable" in text
     assert main(base + ["--json"]) == 0
     result = json.loads(capsys.readouterr().out)
     n_patches = 1 if beam == "one" else 2
     assert result["law"] == "ppf"
-    assert result["sensors"] == [f"charge_{k}" for k in range(1, n_patches + 1)]
+    assert result["sensors"] == [f"charge_{k}" for k in range(n_patches)]
     assert result["stable"] is True and all(c["stable"] for c in result["robust"])
     ctrl = load_controller(out)
     full = acld.build_model(acld.load_config(files[beam]))

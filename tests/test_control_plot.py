@@ -166,7 +166,7 @@ def test_two_patch_plot_shows_singular_values_and_both_ratings(tmp_path, capsys)
     loop = _texts(figs["loop.png"])
     assert "sigma_1(L)" in loop and "sigma_2(L)" in loop and "sigma_min(I + L)" in loop
     assert "from the voltages (voltage patch 0 (V), voltage patch 1 (V)) back to them" in loop
-    assert "G: voltages to charge_1 (C), charge_2 (C)" in loop
+    assert "G: voltages to charge_0 (C), charge_1 (C)" in loop
     volts = _texts(figs["voltages.png"])
     assert "+/-381 V" in volts and "+/-200 V" in volts
 

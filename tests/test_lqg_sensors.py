@@ -132,7 +132,7 @@ def test_cli_lqg_from_charge_is_refused_with_the_loops_own_figures(capsys, tmp_p
     assert main(base + ["--output", str(kept), "--allow-unstable"]) == 0
     capsys.readouterr()
     ctrl = load_controller(kept)
-    assert ctrl.sensors == ("charge_1",)
+    assert ctrl.sensors == ("charge_0",)
     lam = np.linalg.eigvals(_loop_by_hand(acld.build_model(acld.paper_config("structure1")),
                                           ctrl, ctrl.sensors))
     assert lam.real.max() == pytest.approx(figure, rel=1e-3)  # 4 digits in the line

@@ -140,8 +140,8 @@ def test_ppf_refuses_bad_requests():
 
 def test_ppf_reads_only_the_patches_own_charge():
     charged = acld.reduce_model(acld.loads_config(TWO_PATCH_TOML), 4, outputs="charge")
-    assert design_ppf(charged, sensors=("charge_1", "charge_2")).sensors == (
-        "charge_1", "charge_2")
+    assert design_ppf(charged, sensors=("charge_0", "charge_1")).sensors == (
+        "charge_0", "charge_1")
     with pytest.raises(ModelError, match="each patch's own charge"):
         design_ppf(charged, sensors=("tip_velocity",))
 
@@ -171,17 +171,18 @@ def test_nominal_tuning_is_sharper_and_detunes_at_2x():
 
 
 def test_a_passive_patch_has_no_charge_and_ppf_uses_the_active_one():
-    """Patch 1 passive (steel constraining layer), patch 2 piezo: one charge, charge_2,
-    and the PPF loop reads it and drives voltage patch 1; charge_1 is refused."""
+    """Patch 0 passive (steel constraining layer), patch 1 piezo: one charge, charge_1,
+    and the PPF loop reads it and drives voltage patch 1; charge_0 is refused (patches
+    are numbered from 0 in charges and voltages alike, README)."""
     first = TWO_PATCH_TOML.index("[patches.piezo]")
     end = TWO_PATCH_TOML.index("d31 = -1.75e-10", first) + len("d31 = -1.75e-10")
     passive = (TWO_PATCH_TOML[:first] + "[patches.constraint]\nthickness = 0.0005\n"
                "youngs_modulus = 2.0e11\ndensity = 7850.0" + TWO_PATCH_TOML[end:])
     config = acld.loads_config(passive)
     reduction = acld.reduce_model(config, 4, outputs="charge")
-    assert reduction.reduced.output_names == ("charge_2 (C)",)
-    with pytest.raises(ModelError, match="patch 1 is passive"):
-        acld.reduce_model(config, 4, outputs="charge_1")
+    assert reduction.reduced.output_names == ("charge_1 (C)",)
+    with pytest.raises(ModelError, match="patch 0 is passive"):
+        acld.reduce_model(config, 4, outputs="charge_0")
     ctrl = design_ppf(reduction)
-    assert ctrl.sensors == ("charge_2",) and ctrl.output_names == ("voltage patch 1 (V)",)
+    assert ctrl.sensors == ("charge_1",) and ctrl.output_names == ("voltage patch 1 (V)",)
     assert check_output_feedback(reduction, ctrl).stable

@@ -43,7 +43,7 @@ def test_plant_response_equals_the_first_order_model():
     first-order model (acld.reduce.statespace), which never forms the pencil."""
     full = acld.build_model(acld.loads_config(TWO_PATCH_TOML))
     plant = full_state_space(full, outputs="tip_velocity,charge")
-    rows = [plant.output_row("tip_velocity"), plant.output_row("charge_1")]
+    rows = [plant.output_row("tip_velocity"), plant.output_row("charge_0")]
     omega = np.array([50.0, 171.0, 900.0, 4.0e4])
     ours = plant_frequency_response(full, plant, rows, omega)
     vc = plant.voltage_columns

@@ -97,6 +97,22 @@ def test_charge_row_is_the_force_column_transposed(backend):
     assert np.count_nonzero(s.piezo_charge) == np.count_nonzero(s.piezo_force)
 
 
+def test_charge_k_and_voltage_patch_k_name_the_same_patch(off_grid):
+    """One patch numbering (README: from 0 everywhere a patch is named): ``charge_K`` is
+    the charge of the patch whose voltage is ``voltage patch K (V)``. Reference:
+    reciprocity (the charge row of a patch is its voltage's force column transposed), and
+    the patches' positions in OFF_GRID (patch 0 at 0.031 m, patch 1 at 0.15 m)."""
+    from acld.reduce.outputs import build_outputs
+
+    names = acld.reduce_model(acld.loads_config(OFF_GRID), 2,
+                              outputs="charge").reduced.input_names
+    for k in (0, 1):
+        row = build_outputs(f"charge_{k}", off_grid.structure).outputs[0]
+        assert row.name == f"charge_{k} (C)"
+        column = off_grid.piezo_force[:off_grid.n_physical, names.index(f"voltage patch {k} (V)")]
+        assert np.abs(row.row - column).max() <= 1e-15 * np.abs(column).max()
+
+
 def test_reciprocity_is_proved_symbolically():
     """codegen.verify: the charge row and the force per volt come from one enthalpy."""
     from codegen import element, verify
@@ -142,10 +158,11 @@ def test_strain_at_x_is_the_cantilever_surface_strain_under_a_tip_load():
 
 @pytest.mark.parametrize("spec, rule", [
     ("strain@0.3", "X must lie on the beam"), ("displacement@-0.01", "X must lie on the beam"),
-    ("charge_3", "there is no patch 3"), ("charge_0", "integer >= 1"),
+    ("charge_2", "there is no patch 2"), ("charge_x", "integer >= 0"),
+    ("charge_-1", "integer >= 0"), ("charge_\u00b2", "integer >= 0"),
     ("velocity@abc", "finite number"), ("pressure", "is not an output"),
     ("charge,,tip_velocity", "empty item"), ("tip_velocity,tip_velocity", "listed twice"),
-    ("charge,charge_1", "listed twice")])
+    ("charge,charge_0", "listed twice")])
 def test_bad_output_specs_are_one_line_errors(off_grid, spec, rule):
     with pytest.raises(ModelError, match=rule) as info:
         build_outputs(spec, off_grid.structure)
@@ -171,7 +188,7 @@ def test_reduced_model_carries_the_outputs_and_their_dc_gain(method):
     red = acld.reduce_model(config, 4, outputs=spec, method=method, correction="static")
     plain = acld.reduce_model(config, 4, method=method, correction="static").reduced
     r = red.reduced
-    assert r.output_names == ("charge_1 (C)", "tip velocity (m/s)", "strain@0.1 (m/m)",
+    assert r.output_names == ("charge_0 (C)", "tip velocity (m/s)", "strain@0.1 (m/m)",
                               "displacement@0.2616 (m)")
     assert r.output_units == ("C", "m/s", "m/m", "m")
     assert np.allclose(r.c[1], plain.c[1], rtol=1e-12, atol=0)
@@ -183,7 +200,7 @@ def test_reduced_model_carries_the_outputs_and_their_dc_gain(method):
     # The condensation's own static gain is corrected to the full model's: 1e-9 relative.
     assert dc[0, 0] == pytest.approx(full.structure.piezo_charge[0] @ x, rel=1e-9)
     assert dc[2, 0] == pytest.approx(strain_row @ x, rel=1e-9)
-    assert r.to_statespace(input=0, output="charge_1").C.shape == (1, r.n_states)
+    assert r.to_statespace(input=0, output="charge_0").C.shape == (1, r.n_states)
     assert r.to_statespace(output="strain@0.1 (m/m)").C.shape == (1, r.n_states)
 
 
@@ -202,7 +219,7 @@ def test_files_and_python_control_carry_names_and_units(tmp_path):
     assert [str(u[0][0]) for u in mat["output_names"]] == list(r.output_names)
     control = pytest.importorskip("control")
     sys = r.to_control()
-    assert sys.output_labels == ["charge_1 (C)", "velocity@0p2 (m/s)"]  # no "." allowed
+    assert sys.output_labels == ["charge_0 (C)", "velocity@0p2 (m/s)"]  # no "." allowed
     assert isinstance(sys, control.StateSpace)
 
 
@@ -218,14 +235,14 @@ def test_cli_reduce_outputs_text_json_and_one_line_errors(capsys, tmp_path):
     assert main(["reduce", str(beam), "--outputs", "charge,tip_velocity,strain@0.1",
                  "--output", str(out), "--json"]) == 0
     summary = json.loads(capsys.readouterr().out)
-    assert summary["outputs"] == ["charge_1 (C)", "charge_2 (C)", "tip velocity (m/s)",
+    assert summary["outputs"] == ["charge_0 (C)", "charge_1 (C)", "tip velocity (m/s)",
                                   "strain@0.1 (m/m)"]
     assert summary["output_units"] == ["C", "C", "m/s", "m/m"]
     assert load_model(out).output_names == tuple(summary["outputs"])
     assert main(["reduce", "--paper", "structure1", "--outputs", "charge"]) == 0
-    assert "outputs: charge_1 (C)" in capsys.readouterr().out
+    assert "outputs: charge_0 (C)" in capsys.readouterr().out
     bad = tmp_path / "bad.npz"
-    for spec, rule in (("charge_3", "there is no patch 3"), ("strain@1", "X must lie"),
+    for spec, rule in (("charge_2", "there is no patch 2"), ("strain@1", "X must lie"),
                        ("charge,gyro", "is not an output")):
         assert main(["reduce", str(beam), "--outputs", spec, "--output", str(bad)]) == 2
         err = capsys.readouterr().err.strip()

@@ -179,7 +179,7 @@ class LQGController:
         ``p`` sensors' outputs in SI units (m, m/s, m/m, C); output: the patch voltages
         (V); state: the estimated reduced states (the reduced model's scaled units).
     sensor : str
-        The sensors' spec, e.g. ``"tip_velocity"`` or ``"strain@0.05,charge_1"``.
+        The sensors' spec, e.g. ``"tip_velocity"`` or ``"strain@0.05,charge_0"``.
     sensor_noise : float or tuple of float
         Noise spectral density of the sensor (module docstring), its unit per sqrt(Hz);
         one per sensor (a tuple) when there are several.
@@ -369,7 +369,7 @@ def design_lqg(reduced: ReducedModel, q, r, sensor="tip_displacement",
         ``R`` on the voltages in units of ``reduced.voltage_scale``.
     sensor : str or sequence of str
         The measured outputs, outputs of ``reduced`` (:mod:`acld.reduce.outputs`:
-        ``"tip_velocity"``, ``"strain@0.05,charge_1"``, ...), in SI units.
+        ``"tip_velocity"``, ``"strain@0.05,charge_0"``, ...), in SI units.
     sensor_noise : float or sequence of float, optional
         ``sqrt(V)`` of each sensor, in its unit per sqrt(Hz) (one value per sensor);
         default :data:`DEFAULT_SENSOR_NOISE` for a tip sensor, the same first-mode

@@ -60,7 +60,7 @@ def sensor_list(sensor) -> tuple:
 
 
 def expand(reduced, sensors) -> tuple:
-    """``sensors`` with ``charge`` replaced by each patch's own (``charge_1 ..``), as the
+    """``sensors`` with ``charge`` replaced by each patch's own (``charge_0 ..``), as the
     model carries them.
 
     Parameters

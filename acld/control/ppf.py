@@ -66,7 +66,7 @@ class PPFController:
         charges (C); output ``v``: the patch voltages (V); state: per patch and target
         mode, the filter's voltage (V) and its rate divided by the filter frequency (V).
     input_names, input_units : tuple of str
-        The sensors (``"charge_1 (C)"``, ...) and ``"C"``.
+        The sensors (``"charge_0 (C)"``, ...) and ``"C"``.
     output_names, output_units : tuple of str
         The voltages (``"voltage patch 0 (V)"``, ...) and ``"V"``.
     state_names : tuple of str
@@ -101,14 +101,14 @@ class PPFController:
 
     @property
     def sensors(self) -> tuple:
-        """The sensors' spec items, ``("charge_1", "charge_2", ...)``, in input order."""
+        """The sensors' spec items, ``("charge_0", "charge_1", ...)``, in input order."""
         from acld.reduce.outputs import output_key
 
         return tuple(output_key(n) for n in self.input_names)
 
     @property
     def sensor(self) -> str:
-        """The sensors as one spec, e.g. ``"charge_1,charge_2"``."""
+        """The sensors as one spec, e.g. ``"charge_0,charge_1"``."""
         return ",".join(self.sensors)
 
     def details(self) -> dict:
@@ -226,10 +226,10 @@ def _check_sensors(sensors, names) -> None:
 
 
 def _charge_names(reduced) -> list[str]:
-    """``charge_K`` of each voltage input, in input order (K the patch, from 1)."""
+    """``charge_K`` of each voltage input, in input order (K the patch, from 0)."""
     from acld.reduce.models import voltage_patch
 
-    return [f"charge_{voltage_patch(n) + 1}"
+    return [f"charge_{voltage_patch(n)}"
             for n in reduced.input_names[reduced.voltage_columns]]
 
 
@@ -285,7 +285,7 @@ def design_ppf(reduction, target_modes=(1,), margin: float = DEFAULT_MARGIN,
     ----------
     reduction : acld.pipeline.Reduction
         From ``reduce_model(config, n_modes, outputs="charge")``: its reduced model must
-        carry every patch's charge (``charge_1 .. charge_P``, C), and its full GHM model
+        carry every patch's charge (``charge_0 .. charge_{P-1}``, C), and its full GHM model
         gives ``G(0)``.
     target_modes : sequence of int
         Modes to damp, numbered from 1 among the reduced model's modes (default the
@@ -295,7 +295,7 @@ def design_ppf(reduction, target_modes=(1,), margin: float = DEFAULT_MARGIN,
         diverges statically at 1.25 times the gain.
     sensors : sequence of str, optional
         Only each patch's own charge is allowed: ``None``, ``("charge",)`` or
-        ``("charge_1", ..., "charge_P")`` (the law is decentralised and collocated).
+        ``("charge_0", ..., "charge_{P-1}")`` (the law is decentralised and collocated).
     vem_scales : sequence of float
         Factors on every patch's ``g_inf`` at which the NI margin must hold too (one
         sparse solve each): the gain is set by the worst of them and the nominal model.

@@ -316,7 +316,7 @@ class ReducedModel(_InputRoles):
             Input index or name (one of :attr:`input_names`); all inputs if omitted.
         output : int or str, optional
             Output index, name (one of :attr:`output_names`) or spec item
-            (``"charge_1"``, ``"tip_velocity"``, ``"strain@0.05"``; see
+            (``"charge_0"``, ``"tip_velocity"``, ``"strain@0.05"``; see
             :mod:`acld.reduce.outputs`); all outputs if omitted.
 
         Returns
@@ -337,7 +337,7 @@ class ReducedModel(_InputRoles):
     def to_control(self):
         """This model as a python-control ``StateSpace`` with named inputs, outputs, states.
 
-        Output names carry their unit (``"charge_1 (C)"``); python-control refuses
+        Output names carry their unit (``"charge_0 (C)"``); python-control refuses
         ``"."`` in a signal name, so a position's decimal point is written ``"p"``
         (``"strain@0p1 (m/m)"``). Inputs are the patch voltages in V, then the
         disturbance force in N (the last input, :attr:`disturbance_column`): a gain designed with ``control.lqr`` on all of
@@ -360,7 +360,7 @@ class ReducedModel(_InputRoles):
         except ImportError:
             raise ModelError("to_control: python-control is not installed "
                              "(pip install 'acld[control]')") from None
-        # Names carry the units, "charge_1 (C)": python-control has no unit field. It
+        # Names carry the units, "charge_0 (C)": python-control has no unit field. It
         # refuses "." in signal names: a position's decimal point becomes "p".
         return control.ss(self.a, self.b, self.c, self.d, inputs=list(self.input_names),
                           outputs=[n.replace(".", "p") for n in self.output_names],

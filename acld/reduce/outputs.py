@@ -15,8 +15,9 @@ A spec is a comma list (``"charge,tip_velocity"``) or a sequence of such items:
     element's linear ``N_b`` and Hermite ``N_w``. ``w''`` jumps at nodes: at a node the
     element on the tip side is used (the last element at the tip).
 ``charge``, ``charge_k``
-    The electrode charge of every piezo patch (``charge_1 .. charge_P``, patches numbered
-    from 1 in configuration order; a passive patch has none) or of patch ``k`` (C): ``Q_p = E_p d31 b_p (u_p(x_end) -
+    The electrode charge of every piezo patch (``charge_0 .. charge_{P-1}``, patches
+    numbered from 0 in configuration order as everywhere a patch is named; a passive patch
+    has none) or of patch ``k`` (C): ``Q_p = E_p d31 b_p (u_p(x_end) -
     u_p(x_start))``, the capacitive part ``C_p V`` removed as a charge amplifier (or a
     bridge balancing ``C_p``) does; its row is the generated, assembled
     ``StructuralMatrices.piezo_charge`` (equal to the voltage's force column,
@@ -25,7 +26,7 @@ A spec is a comma list (``"charge,tip_velocity"``) or a sequence of such items:
 Each output is a row over the physical DOFs that multiplies either the displacements
 ``X`` (``derivative = 0``) or the velocities ``X'`` (``derivative = 1``); in the state
 ``Y = [X'; X]`` the row sits in the matching half, zero on dissipation coordinates.
-Output names carry the unit, ``"charge_1 (C)"``; the tip outputs keep their names
+Output names carry the unit, ``"charge_0 (C)"``; the tip outputs keep their names
 ``"tip displacement (m)"``, ``"tip velocity (m/s)"``. :func:`output_key` maps a name back.
 """
 
@@ -44,7 +45,7 @@ DEFAULT_OUTPUTS = ("tip_displacement", "tip_velocity")
 _AT_KINDS = {"displacement": ("m", 0), "velocity": ("m/s", 1), "strain": ("m/m", 0)}
 _TIP = {"tip_displacement": ("tip displacement (m)", "m", 0),
         "tip_velocity": ("tip velocity (m/s)", "m/s", 1)}
-RULE = ("one of tip_displacement, tip_velocity, charge, charge_K (K = 1..patches), "
+RULE = ("one of tip_displacement, tip_velocity, charge, charge_K (K = 0..patches - 1), "
         "displacement@X, velocity@X, strain@X (X in m from the root)")
 
 
@@ -55,9 +56,9 @@ class Output:
     Attributes
     ----------
     key : str
-        Its spec item, e.g. ``"charge_1"``, ``"displacement@0.1"``.
+        Its spec item, e.g. ``"charge_0"``, ``"displacement@0.1"``.
     name : str
-        With the unit: ``"charge_1 (C)"``.
+        With the unit: ``"charge_0 (C)"``.
     unit : str
     row : numpy.ndarray, shape (n_physical,)
         Output per unit physical DOF (of ``X`` or ``X'``).
@@ -221,10 +222,10 @@ def _parse_token(token: str):
         return "charge", None
     if token.startswith("charge_"):
         digits = token[len("charge_"):]
-        if digits.isdigit() and int(digits) >= 1:
+        if digits.isascii() and digits.isdigit():
             return "charge", int(digits)
-        raise ModelError(f"outputs: {token!r}: the patch number must be an integer >= 1 "
-                         f"(charge_1 is the first patch)")
+        raise ModelError(f"outputs: {token!r}: the patch number must be an integer >= 0 "
+                         f"(charge_0 is the first patch)")
     kind, at, where = token.partition("@")
     if at and kind in _AT_KINDS:
         try:
@@ -293,17 +294,17 @@ def build_outputs(spec, structure) -> OutputSet:
 
 def _charges(token: str, number, structure, n_patches: int) -> list:
     """The charge outputs of ``charge`` (every active patch) or ``charge_K`` (patch K,
-    numbered from 1 among all patches; a passive patch has no electrodes)."""
+    numbered from 0 among all patches; a passive patch has no electrodes)."""
     active = list(structure.mesh.config.voltage_patches)
     if not active:
         raise ModelError(f"outputs: {token!r}: the beam has no piezo patch to sense with")
-    if number is not None and number > n_patches:
+    if number is not None and number >= n_patches:
         raise ModelError(f"outputs: {token!r}: there is no patch {number} (the beam has "
-                         f"{n_patches}; charge_1..charge_{n_patches})")
-    if number is not None and number - 1 not in active:
+                         f"{n_patches}, numbered from 0: charge_0..charge_{n_patches - 1})")
+    if number is not None and number not in active:
         raise ModelError(f"outputs: {token!r}: patch {number} is passive (no electrodes)")
-    chosen = [number - 1] if number is not None else active
-    return [Output(f"charge_{p + 1}", f"charge_{p + 1} (C)", "C",
+    chosen = [number] if number is not None else active
+    return [Output(f"charge_{p}", f"charge_{p} (C)", "C",
                    structure.piezo_charge[active.index(p)].copy(), 0) for p in chosen]
 
 
