@@ -146,7 +146,17 @@ def collect_problems() -> set:
                 for method, fn, bound in _methods(obj):
                     found |= problems_of(module.__name__, f"{name}.{method}", fn,
                                          _parameters(fn, bound), PARAMETER_SECTIONS)
+                found |= {(module.__name__, f"{name}.{prop}", NO_DOCSTRING)
+                          for prop in _undocumented_properties(obj)}
     return found
+
+
+def _undocumented_properties(cls) -> list[str]:
+    """Public properties of ``cls`` (its own, not inherited) without a docstring: a
+    property takes no argument, but ``help()`` and the API reference show its docstring."""
+    return [name for name, raw in vars(cls).items()
+            if not name.startswith("_") and isinstance(raw, property)
+            and not (inspect.getdoc(raw) or "").strip()]
 
 
 def _listing(entries) -> str:
@@ -185,6 +195,25 @@ def test_checker_reads_entries_not_substrings():
                    ("m", "f", "(documents absent delta)")}
     assert documented_names("Parameters\n----------\n**kwargs : dict\n    Passed on.\n") \
         == ["kwargs"]
+
+
+def test_checker_includes_properties_without_a_docstring():
+    # Reference: the class below, read by hand: one property documented, one not, and a
+    # private one that is not public API.
+    class Public:
+        @property
+        def documented(self):
+            """Yes."""
+
+        @property
+        def bare(self):
+            return 1
+
+        @property
+        def _private(self):
+            return 2
+
+    assert _undocumented_properties(Public) == ["bare"]
 
 
 def test_checker_includes_methods_and_constructors():

@@ -142,6 +142,7 @@ class HinfController:
 
     @property
     def n_states(self) -> int:
+        """Number of controller states (the order of ``a``)."""
         return self.a.shape[0]
 
     def details(self) -> dict:

@@ -283,6 +283,7 @@ class LQGController:
 
     @property
     def n_states(self) -> int:
+        """Number of controller states (the order of ``a``)."""
         return self.a.shape[0]
 
     def to_control(self):

@@ -92,6 +92,7 @@ class PPFController:
 
     @property
     def n_states(self) -> int:
+        """Number of controller states (the order of ``a``)."""
         return self.a.shape[0]
 
     @property

@@ -76,6 +76,7 @@ class RobustCase:
 
     @property
     def stable(self) -> bool:
+        """Whether the loop is stable on this scale's full model."""
         return self.check.stable
 
     def as_dict(self) -> dict:

@@ -74,6 +74,7 @@ class StructuralMatrices:
 
     @property
     def n_dofs(self) -> int:
+        """Number of free DOFs (the order of the assembled matrices)."""
         return self.mass.shape[0]
 
 

@@ -74,10 +74,12 @@ class GHMModel:
 
     @property
     def n_total(self) -> int:
+        """Number of coordinates, physical and dissipation."""
         return self.mass.shape[0]
 
     @property
     def n_dissipation(self) -> int:
+        """Number of GHM dissipation coordinates."""
         return self.n_total - self.n_physical
 
     @property

@@ -76,6 +76,7 @@ class Mesh:
 
     @property
     def n_elements(self) -> int:
+        """Number of beam elements."""
         return self.element_patch.size
 
     @property

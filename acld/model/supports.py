@@ -87,6 +87,7 @@ class RigidBodyModes:
 
     @property
     def count(self) -> int:
+        """Number of rigid-body modes."""
         return len(self.names)
 
 

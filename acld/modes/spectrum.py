@@ -118,6 +118,7 @@ class ModeSet:
 
     @property
     def n_modes(self) -> int:
+        """Number of modes in the set."""
         return self.eigenvalues.size
 
     def first(self, n_modes: int) -> "ModeSet":

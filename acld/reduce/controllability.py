@@ -46,6 +46,7 @@ class ModalControllability:
 
     @property
     def ok(self) -> bool:
+        """Distinct eigenvalues and every mode controllable and observable."""
         return self.distinct and not self.uncontrollable and not self.unobservable
 
 

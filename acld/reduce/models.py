@@ -158,6 +158,7 @@ class StateSpaceModel(_InputRoles):
 
     @property
     def n_states(self) -> int:
+        """Number of states (the order of ``a``)."""
         return self.a.shape[0]
 
     def dc_gain(self) -> np.ndarray:
@@ -222,10 +223,12 @@ class ReducedModel(_InputRoles):
 
     @property
     def n_modes(self) -> int:
+        """Number of retained modes."""
         return self.eigenvalues.size
 
     @property
     def n_states(self) -> int:
+        """Number of states (the order of ``a``)."""
         return self.a.shape[0]
 
     def control_input_matrix(self) -> np.ndarray:

@@ -92,14 +92,17 @@ class OutputSet:
 
     @property
     def keys(self) -> tuple:
+        """The outputs' spec items, in order."""
         return tuple(o.key for o in self.outputs)
 
     @property
     def names(self) -> tuple:
+        """The outputs' names with their units, in order."""
         return tuple(o.name for o in self.outputs)
 
     @property
     def units(self) -> tuple:
+        """The outputs' units, in order."""
         return tuple(o.unit for o in self.outputs)
 
     @property
