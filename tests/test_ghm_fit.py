@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import re
+import tomllib
 from importlib import resources
 
 import numpy as np
@@ -249,7 +250,34 @@ def test_cli_toml_snippet_reads_back_into_a_full_configuration(tmp_path, capsys)
     assert count == 1
     vem = acld.loads_config(document).patches[0].viscoelastic
     fit = fit_of(g, terms=3)
-    assert vem.g_inf == fit.g_inf and vem.ghm == fit.terms
+    # The snippet prints 10 significant digits: within half a unit of the 10th of the fit.
+    assert vem.g_inf == pytest.approx(fit.g_inf, rel=5e-10)
+    for mine, fitted in zip(vem.ghm, fit.terms):
+        assert mine.alpha == pytest.approx(fitted.alpha, rel=5e-10)
+        assert mine.zeta == pytest.approx(fitted.zeta, rel=5e-10)
+        assert mine.omega == pytest.approx(fitted.omega, rel=5e-10)
+
+
+def test_snippet_prints_numbers_to_the_fits_accuracy_and_json_keeps_them_whole(
+        tmp_path, capsys):
+    # The reviewer's case: `fit-ghm` printed g_inf = 399999.9999999999 (the binary tail of
+    # an exact 4e5 Pa material). Reference: the decimals 4e5, 6 and 1e4 that the planted
+    # values below are one or two binary units away from.
+    import dataclasses
+
+    from acld.study.ghm_fit import toml_snippet
+
+    fit = fit_of(ghm_data(TWO_TERMS), terms=2)
+    tail = dataclasses.replace(fit, g_inf=399999.9999999999, terms=(
+        dataclasses.replace(fit.terms[0], alpha=5.999999999999999, omega=10000.000000000002),
+        *fit.terms[1:]))
+    snippet = tomllib.loads(toml_snippet(tail))
+    assert snippet["g_inf"] == 4e5 and "399999" not in toml_snippet(tail)
+    assert snippet["ghm"][0]["alpha"] == 6.0 and snippet["ghm"][0]["omega"] == 1e4
+    data = write_csv(tmp_path / "m.csv", ghm_data(TWO_TERMS))
+    assert main(["fit-ghm", str(data), "--terms", "2", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["g_inf"] == fit_of(ghm_data(TWO_TERMS), terms=2).g_inf  # full precision
 
 
 def test_cli_json_and_plot(tmp_path, capsys):

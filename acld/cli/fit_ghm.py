@@ -113,7 +113,7 @@ def _master_curve(args, table, terms) -> int:
 
 def _report(args, table, fit, curve, extra: dict) -> int:
     from acld.io.files import dumps_json
-    from acld.study.ghm_fit import ModulusData, plot_fit, toml_snippet
+    from acld.study.ghm_fit import ModulusData, plot_fit, snippet_number, toml_snippet
 
     what = "master curve at reduced frequencies" if extra else "fit"
     if args.plot is not None:
@@ -133,7 +133,7 @@ def _report(args, table, fit, curve, extra: dict) -> int:
     if extra:
         shift = extra["temperature_shift"]
         print("temperature_shift = { " + ", ".join(
-            f"{k} = {v!r}" if not isinstance(v, str) else f'{k} = "{v}"'
+            f'{k} = "{v}"' if isinstance(v, str) else f"{k} = {snippet_number(v)!r}"
             for k, v in shift.items()) + " }  # degC, K, J/mol")
     if args.plot is not None:
         print(f"# wrote {args.plot}")

@@ -49,6 +49,7 @@ __all__ = [
     "fit_ghm",
     "plot_fit",
     "read_modulus_csv",
+    "snippet_number",
     "toml_snippet",
 ]
 
@@ -137,6 +138,29 @@ def _term_array(terms) -> np.ndarray:
     return np.array([[t.alpha, t.zeta, t.omega] for t in terms], dtype=float)
 
 
+#: Significant digits of the numbers in :func:`toml_snippet`: a relative rounding of at
+#: most 5e-11, far below what any fit reaches (its errors are 1e-6 at best, the data's own
+#: digits fewer), and no binary tail (``399999.9999999999`` is printed ``400000.0``).
+SNIPPET_DIGITS = 10
+
+
+def snippet_number(value):
+    """``value`` rounded to :data:`SNIPPET_DIGITS` significant digits, as printed in TOML.
+
+    Parameters
+    ----------
+    value : float or int
+        A fitted number (an integer or a bool is returned as it is).
+
+    Returns
+    -------
+    float or int
+    """
+    if isinstance(value, (bool, int)):
+        return value
+    return float(f"{value:.{SNIPPET_DIGITS}g}")
+
+
 def toml_snippet(fit: GHMFit) -> str:
     """The fitted ``g_inf`` and ``ghm`` keys, to paste under ``[patches.viscoelastic]``.
 
@@ -147,12 +171,14 @@ def toml_snippet(fit: GHMFit) -> str:
     Returns
     -------
     str
-        A comment with the errors, then ``g_inf = ...`` and ``ghm = [...]`` (each float
-        written by ``repr``, so it reads back bit for bit).
+        A comment with the errors, then ``g_inf = ...`` and ``ghm = [...]``, each number
+        to :data:`SNIPPET_DIGITS` significant digits (``--json`` and :meth:`GHMFit.as_dict`
+        keep full precision).
     """
     from acld.io.toml import keys_snippet
 
-    return keys_snippet([("g_inf", fit.g_inf, "Pa"), ("ghm", fit.ghm_table(), "")],
+    table = [{key: snippet_number(v) for key, v in term.items()} for term in fit.ghm_table()]
+    return keys_snippet([("g_inf", snippet_number(fit.g_inf), "Pa"), ("ghm", table, "")],
                         f"{fit.n_terms}-term GHM fit: max |G*| error "
                         f"{100 * fit.max_modulus_error:.2f}%, max loss factor error "
                         f"{100 * fit.max_loss_factor_error:.2f}%")
