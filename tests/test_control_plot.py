@@ -221,3 +221,23 @@ def test_plot_folder_name_too_long_refused_before_any_work(tmp_path, capsys):
     assert err.startswith("acld: error: --plot: cannot create a folder named ")
     assert "(File name too long)" in err
     assert sorted(p.name for p in tmp_path.iterdir()) == []
+
+
+def test_patches_sharing_a_rating_get_one_rating_line_naming_both():
+    # The reviewer's case: two patches of one rating drew the second pair of rating lines
+    # over the first, so the legend named one patch only. Reference: the ratings given
+    # here, read by hand: 250 V shared by patches 0 and 2, 381 V patch 1's alone.
+    from types import SimpleNamespace
+
+    from acld.io.loop_figures import voltages_figure
+
+    t = np.linspace(0.0, 0.1, 11)
+    response = SimpleNamespace(time_s=t, voltages_v=np.outer(np.sin(t), [10.0, 20.0, 30.0]))
+    names = [f"voltage patch {k} (V)" for k in range(3)]
+    fig = voltages_figure(response, names, [250.0, 381.0, 250.0], "three")
+    text = _texts(fig)
+    assert "rating of voltage patch 0, voltage patch 2: +/-250 V" in text
+    assert "rating of voltage patch 1: +/-381 V" in text
+    assert text.count("+/-250 V") == 1
+    dashed = [ln.get_ydata()[0] for ln in fig.axes[0].get_lines() if ln.get_linestyle() == "--"]
+    assert sorted(dashed) == [-381.0, -250.0, 250.0, 381.0]

@@ -142,7 +142,9 @@ def response_figure(curves: dict, title: str):
 
 
 def voltages_figure(response, names, ratings_v, title: str):
-    """Each patch voltage against its rating (dashed, both signs).
+    """Each patch voltage against its rating (dashed, both signs): one pair of rating
+    lines per distinct rating, labelled with every patch that has it (two patches of one
+    rating would otherwise draw the second line over the first, hiding its label).
 
     Parameters
     ----------
@@ -158,11 +160,16 @@ def voltages_figure(response, names, ratings_v, title: str):
     matplotlib.figure.Figure
     """
     fig, ax = _time_axes(title, "voltage (V)")
+    sharing: dict[float, list] = {}  # rating -> (patch name, its line's colour), in order
     for i, (name, rating) in enumerate(zip(names, ratings_v)):
         line, = ax.plot(response.time_s, response.voltages_v[:, i], lw=1.0, label=name)
-        ax.axhline(rating, color=line.get_color(), ls="--", lw=0.8,
-                   label=f"rating of {name.split(' (')[0]}: +/-{rating:g} V")
-        ax.axhline(-rating, color=line.get_color(), ls="--", lw=0.8)
+        sharing.setdefault(float(rating), []).append((name.split(" (")[0], line.get_color()))
+    for rating, patches in sharing.items():
+        # A rating of one patch takes its colour; a shared one a neutral grey.
+        colour = patches[0][1] if len(patches) == 1 else "0.35"
+        ax.axhline(rating, color=colour, ls="--", lw=0.8,
+                   label=f"rating of {', '.join(p for p, _ in patches)}: +/-{rating:g} V")
+        ax.axhline(-rating, color=colour, ls="--", lw=0.8)
     ax.legend(fontsize=8)
     fig.tight_layout()
     return fig
