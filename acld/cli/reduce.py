@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
-
-import numpy as np
 
 from acld.cli.options import (
     json_argument,
@@ -17,7 +16,6 @@ from acld.cli.options import (
     reduction_arguments,
 )
 from acld.io.formats import FIGURE_SUFFIXES, MODEL_SUFFIXES
-from acld.reduce.models import SAMPLE_RATE_RANGE_HZ as _SAMPLE_RATE_RANGE_HZ
 
 #: One line of ``acld --help``.
 HELP = ("reduced modal model: the full GHM model's lowest modes (--method condensation: "
@@ -179,7 +177,7 @@ def _print_text(args, name, red, report, discrete, summary) -> None:
               f"{skipped['physical_share']:.2e})")
     for i, (f, z, g) in enumerate(zip(model.frequencies_hz, model.damping_ratios,
                                       report.gramian), 1):
-        gram = f"{g:.3e}" if np.isfinite(g) else "n/a (undamped)"
+        gram = f"{g:.3e}" if math.isfinite(g) else "n/a (undamped)"
         print(f"  mode {i}: {f:10.3f} Hz  damping {100 * z:8.4f}%  gramian {gram}")
     if args.output is not None:
         print(f"wrote {args.output}" + ("" if discrete is None else
@@ -206,18 +204,15 @@ def _warnings(args, model, report, discrete) -> None:
                   f"from the piezo voltage", file=sys.stderr)
 
 
-#: Accepted ``--sample-rate`` values (Hz), inclusive: the library's rule.
-SAMPLE_RATE_RANGE_HZ = _SAMPLE_RATE_RANGE_HZ
-
-
 def _check_sample_rate(args) -> None:
     """``--sample-rate``: a positive rate, and an ``--output`` to write the model to."""
     if args.sample_rate is None:
         return
     from acld.checks import number
     from acld.errors import ModelError
+    from acld.reduce.models import SAMPLE_RATE_RANGE_HZ
 
-    # The library's range (acld.reduce.models.SAMPLE_RATE_RANGE_HZ), named as the option.
+    # The library's range (acld.reduce.models), checked here under the option's name.
     number("--sample-rate", args.sample_rate, minimum=SAMPLE_RATE_RANGE_HZ[0],
            maximum=SAMPLE_RATE_RANGE_HZ[1])
     if args.output is None:
