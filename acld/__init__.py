@@ -72,15 +72,16 @@ class _Package(types.ModuleType):
 sys.modules[__name__].__class__ = _Package
 
 
-def lqr(a, b, q, r, method: str | None = None):
+def lqr(a, b, q, r, method: str | None = "auto"):
     """Linear quadratic regulator; see :func:`acld.control.lqr.lqr`.
 
     Parameters
     ----------
     a, b, q, r : array_like
         State matrix, input matrix, state weight, input weight.
-    method : {None, "scipy", "slycot", "casadi"}
-        Riccati solver; ``None``: SLICOT where installed, else SciPy.
+    method : {"auto", None, "scipy", "slycot", "casadi"}
+        Riccati solver; ``"auto"`` (or ``None``): SLICOT where installed, then SciPy
+        where SLICOT's answer fails the verification.
 
     Returns
     -------

@@ -57,7 +57,8 @@ def law_arguments(p, sensor_choices=None) -> None:
                    help="lqg: tip force noise, two-sided spectral density (N/sqrt(Hz))")
     lq_weight_arguments(p)
     p.add_argument("--method", choices=METHODS, default=library_default(design_lqg, "method"),
-                   help="lqg: Riccati solver")
+                   help="lqg: Riccati solver (default auto: slycot where installed, then "
+                        "scipy where its answer fails the verification)")
     p.add_argument("--rolloff", default=str(library_default(design_lqg, "rolloff")),
                    help="lqg: corner of the sensor's roll-off filter in units of the highest "
                         "regulated mode's |lambda| (-), or 'none' (the old, unsafe design)")

@@ -45,7 +45,8 @@ def arguments(p) -> None:
     modes_argument(p, "retained modes")
     lq_weight_arguments(p)
     p.add_argument("--method", choices=METHODS, default=library_default(lqr, "method"),
-                   help="Riccati solver (default: slycot where installed, else scipy)")
+                   help="Riccati solver (default auto: slycot where installed, then scipy "
+                        "where its answer fails the verification)")
     p.add_argument("--tip-load", type=float, default=None, metavar="N",
                    help=f"static load at the load position ([load] position, default the "
                         f"tip of a cantilever) released at t = 0 (N), default: the load that "
@@ -147,7 +148,8 @@ def run(args) -> int:
         "tip_load_n": tip_load, "duration_s": args.duration,
         "output": str(args.output) if args.output else None,
         "figures": figures,
-        "riccati": {"backward_error": design.riccati.backward_error,
+        "riccati": {"solver": design.riccati.solver, "fallback": design.riccati.fallback,
+                    "backward_error": design.riccati.backward_error,
                     "forward_error": design.riccati.forward_error,
                     "condition": design.riccati.condition,
                     "newton_steps": design.riccati.newton_steps},
@@ -165,8 +167,9 @@ def run(args) -> int:
           f"Q = diag({', '.join(f'{v:g}' for v in q)}), "
           f"R = diag({', '.join(f'{v:g}' for v in r)})")
     ric = design.riccati
-    print(f"  Riccati solution verified: relative error {ric.forward_error:.1e} (backward "
-          f"error {ric.backward_error:.1e}, condition {ric.condition:.2g}, "
+    used = ric.solver + (f" after {ric.fallback}" if ric.fallback else "")
+    print(f"  Riccati solution ({used}) verified: relative error {ric.forward_error:.1e} "
+          f"(backward error {ric.backward_error:.1e}, condition {ric.condition:.2g}, "
           f"{ric.newton_steps} Newton step{'s' if ric.newton_steps != 1 else ''})")
     for i, (f, z, z0) in enumerate(zip(freq, zeta, model.damping_ratios), 1):
         print(f"  mode {i}: {f:10.3f} Hz  damping {100 * z0:7.4f}% -> {100 * z:7.4f}%")

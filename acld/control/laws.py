@@ -89,7 +89,7 @@ def _lqg(reduction, sensors, options):
     return design_lqg(reduction.reduced, options["q"], options["r"], sensor=sensors[0],
                       sensor_noise=options.get("sensor_noise"),
                       process_noise=options.get("process_noise", DEFAULT_PROCESS_NOISE),
-                      method=options.get("method", "scipy"),
+                      method=options.get("method", "auto"),
                       rolloff=options.get("rolloff", ROLLOFF_FACTOR),
                       regulated_modes=regulated)
 

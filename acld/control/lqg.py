@@ -121,9 +121,10 @@ def kalman_gain(a, c, g, process_noise: float, sensor_noise: float,
         two-sided), the noises independent.
     sensor_noise : float
         ``sqrt(V)``: each output's noise has intensity ``V`` (output units squared per Hz).
-    method : {None, "scipy", "slycot", "casadi"}
+    method : {None, "auto", "scipy", "slycot", "casadi"}
         Riccati solver (:func:`acld.control.lqr.lqr`); ``None``: the one default of every
-        task, :func:`acld.control.lqr.default_method` (SLICOT where installed, else SciPy).
+        task, :func:`acld.control.lqr.default_method` (``"auto"``: SLICOT where installed,
+        then SciPy where SLICOT's answer fails).
 
     Returns
     -------
@@ -323,7 +324,7 @@ def _weights(reduced: ReducedModel, q, r, regulated_modes):
 def design_lqg(reduced: ReducedModel, q, r, sensor: str = "tip_displacement",
                sensor_noise: float | None = None,
                process_noise: float = DEFAULT_PROCESS_NOISE,
-               method: str | None = "scipy", rolloff: float | None = ROLLOFF_FACTOR,
+               method: str | None = "auto", rolloff: float | None = ROLLOFF_FACTOR,
                regulated_modes: int | None = None) -> LQGController:
     """LQG on a reduced model: the LQR gain on the Kalman filter's estimate.
 
@@ -343,11 +344,12 @@ def design_lqg(reduced: ReducedModel, q, r, sensor: str = "tip_displacement",
         ``DEFAULT_SENSOR_NOISE[sensor]``.
     process_noise : float
         ``sqrt(W)`` of the disturbance force (N/sqrt(Hz)).
-    method : {"scipy", None, "slycot", "casadi"}
-        Riccati solver of both equations; ``None``: :func:`acld.control.lqr.default_method`,
-        as for the LQR. SciPy by default: SLICOT's ``SB02MD`` finds no stabilising
-        solution of the roll-off filter's design on structure 1 ("less than n stable
-        eigenvalues"), where SciPy's is verified (without the filter both agree to 2e-10).
+    method : {"auto", None, "scipy", "slycot", "casadi"}
+        Riccati solver of both equations; ``"auto"`` (or ``None``), the one default of
+        every Riccati solve (:func:`acld.control.lqr.default_method`): SLICOT, then SciPy
+        where SLICOT finds no stabilising solution or its answer fails the verification
+        (as SLICOT's ``SB02MD`` does for the roll-off filter's Kalman equation on
+        structure 1, "less than n stable eigenvalues").
     rolloff : float or None
         Corner of the sensor's roll-off filter in units of the highest regulated mode's
         ``|lambda|`` (module docstring); ``None``: no filter (the unsafe old design).

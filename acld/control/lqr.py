@@ -4,9 +4,11 @@ equation; every solution verified (:mod:`acld.control.riccati`).
 ``J = 1/2 int (x^T Q x + u^T R u) dt``, ``u = -K x``, ``K = R^-1 B^T S`` with ``S`` the
 stabilising solution of ``A^T S + S A - S B R^-1 B^T S + Q = 0``. :func:`lqr` follows
 python-control: it returns ``(K, S, E)``, ``E`` the closed-loop eigenvalues, and
-``method=None`` tries the optional fast backend (SLICOT, ``slycot``) and falls back to
-SciPy. The returned triple also carries the verification figures (``.riccati``: backward
-error, estimated forward error, condition estimate, Newton refinement steps).
+the default ``method="auto"`` (the one default of every Riccati solve in acld) tries the
+optional fast backend (SLICOT, ``slycot``) and falls back to SciPy where SLICOT finds no
+stabilising solution or its answer fails the verification. The returned triple also
+carries the verification figures (``.riccati``: the solver used, backward error, proven
+forward error, condition estimate, Newton refinement steps).
 
 ``method="scipy"``
     ``scipy.linalg.solve_continuous_are`` (QZ on the extended pencil, balanced).
@@ -33,19 +35,21 @@ from acld.checks import one_of
 from acld.control.adjoints import (CARE_FUNCTION_SOLVERS, care_function,  # noqa: F401
                                    lyapunov_function, min_damping_function,
                                    solve_care_casadi, solve_lyapunov)
-from acld.control.riccati import (RiccatiSolution, is_diagonal, slycot_available,
+from acld.control.riccati import (RiccatiSolution, care, is_diagonal, slycot_available,
                                   verify_care)
 from acld.control.riccati import solve_care as _solve_care
 from acld.control.riccati import solve_care_schur  # noqa: F401
 from acld.errors import ModelError
 from acld.modes.modal import oscillatory_indices
 
-METHODS = ("scipy", "slycot", "casadi")
+METHODS = ("auto", "scipy", "slycot", "casadi")
 
 
 def default_method() -> str:
-    """The backend ``method=None`` picks: ``"slycot"`` where installed, else ``"scipy"``."""
-    return "slycot" if slycot_available() else "scipy"
+    """The one default of every Riccati solve (lqr, lqg, tuning, every law): ``"auto"``,
+    SLICOT where installed, then SciPy where SLICOT's answer fails
+    (:mod:`acld.control.care_solvers`)."""
+    return "auto"
 
 
 def _matrix(name: str, value, shape: tuple[int, int]) -> np.ndarray:
@@ -58,6 +62,8 @@ def _matrix(name: str, value, shape: tuple[int, int]) -> np.ndarray:
 
 
 def _smallest_eigenvalue(m: np.ndarray, diagonal: bool) -> float:
+    if m.shape == (1, 1):
+        return float(m[0, 0])
     if diagonal:
         return float(np.diagonal(m).min())
     return float(np.linalg.eigvalsh(m).min())
@@ -85,20 +91,20 @@ def validate_weights(q, r, n_states: int, n_inputs: int) -> tuple[np.ndarray, np
     """
     q = _matrix("Q", q, (n_states, n_states))
     r = _matrix("R", r, (n_inputs, n_inputs))
-    smallest = {}
     for name, m in (("Q", q), ("R", r)):
         # (A diagonal weight, the common case, is symmetric and needs no eigen-solve.)
         diagonal = is_diagonal(m)
         if not diagonal and not np.array_equal(m, m.T) and \
                 np.max(np.abs(m - m.T)) > 1e-12 * max(np.max(np.abs(m)), 1e-300):
             raise ModelError(f"{name}: must be symmetric")
-        smallest[name] = _smallest_eigenvalue(m, diagonal)
-    if smallest["Q"] < -1e-12 * max(np.max(np.abs(q)), 1e-300):
-        raise ModelError(f"Q: must be positive semi-definite (smallest eigenvalue "
-                         f"{smallest['Q']:.3g})")
-    if smallest["R"] <= 0:
-        raise ModelError(f"R: must be positive definite (smallest eigenvalue "
-                         f"{smallest['R']:.3g})")
+        smallest = _smallest_eigenvalue(m, diagonal)
+        if name == "Q" and smallest < 0 and \
+                smallest < -1e-12 * max(np.max(np.abs(q)), 1e-300):
+            raise ModelError(f"Q: must be positive semi-definite (smallest eigenvalue "
+                             f"{smallest:.3g})")
+        if name == "R" and smallest <= 0:
+            raise ModelError(f"R: must be positive definite (smallest eigenvalue "
+                             f"{smallest:.3g})")
     return q, r
 
 
@@ -109,8 +115,9 @@ def solve_care(a, b, q, r, method: str | None = None) -> np.ndarray:
     ----------
     a, b, q, r : numpy.ndarray
         ``(n, n), (n, m), (n, n), (m, m)`` float arrays.
-    method : {None, "scipy", "slycot", "casadi"}
-        See :func:`lqr`.
+    method : {None, "auto", "scipy", "slycot", "casadi"}
+        See :func:`lqr`; ``"auto"`` falls back to SciPy where SLICOT finds no
+        stabilising solution.
 
     Returns
     -------
@@ -151,7 +158,7 @@ class LqrResult(tuple):
         return result
 
 
-def lqr(a, b, q, r, method: str | None = None) -> LqrResult:
+def lqr(a, b, q, r, method: str | None = "auto") -> LqrResult:
     """Linear quadratic regulator.
 
     .. math:: J = \\frac{1}{2}\\int_0^\\infty (x^T Q x + u^T R u)\\,dt, \\quad u = -K x
@@ -166,8 +173,10 @@ def lqr(a, b, q, r, method: str | None = None) -> LqrResult:
         State weight, symmetric positive semi-definite.
     r : array_like or float, shape (m, m)
         Input weight, symmetric positive definite.
-    method : {None, "scipy", "slycot", "casadi"}
-        Riccati solver; ``None``: :func:`default_method` (SLICOT where installed).
+    method : {"auto", None, "scipy", "slycot", "casadi"}
+        Riccati solver; ``"auto"`` (or ``None``): SLICOT where installed, then SciPy
+        where SLICOT finds no stabilising solution or its answer fails the verification
+        (``.riccati.solver`` says which gave the answer, ``.riccati.fallback`` why).
 
     Returns
     -------
@@ -193,8 +202,9 @@ def lqr(a, b, q, r, method: str | None = None) -> LqrResult:
     b = b.reshape(n, -1) if b.ndim < 2 else b
     b = _matrix("B", b, (n, b.shape[1]))
     q, r = validate_weights(q, r, n, b.shape[1])
-    s = solve_care(a, b, q, r, method)
-    return LqrResult(verify_care(a, b, q, r, s, method))
+    if method == "casadi":
+        return LqrResult(verify_care(a, b, q, r, solve_care_casadi(a, b, q, r), method))
+    return LqrResult(care(a, b, q, r, method))
 
 
 def closed_loop_modes(eigenvalues: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -251,7 +261,7 @@ def diagonal_weights(model, q, r) -> tuple[np.ndarray, np.ndarray]:
     return out[0], out[1]
 
 
-def design_lqr(model, q, r, method: str | None = None):
+def design_lqr(model, q, r, method: str | None = "auto"):
     """LQR on a :class:`~acld.reduce.models.ReducedModel` with its documented scaling.
 
     ``Q`` weighs the model's (scaled) modal states and ``R`` each patch voltage in units
@@ -265,7 +275,7 @@ def design_lqr(model, q, r, method: str | None = None):
         ``(n, n)`` matrix, the ``n`` diagonal entries, or one number.
     r : array_like
         ``(m, m)`` matrix, one entry per voltage, or one number for every voltage.
-    method : {None, "scipy", "slycot", "casadi"}
+    method : {"auto", None, "scipy", "slycot", "casadi"}
         See :func:`lqr`.
 
     Returns

@@ -375,8 +375,9 @@ def evaluate(problem: TuningProblem, theta, method: str | None = None) -> Evalua
     problem : TuningProblem
     theta : array_like
         ``(q_1, ..., q_n, r_1, ..., r_m)``.
-    method : {None, "scipy", "slycot"}
-        CARE backend (see :func:`acld.control.lqr.lqr`; default the fastest installed).
+    method : {None, "auto", "scipy", "slycot"}
+        CARE backend (see :func:`acld.control.lqr.lqr`); ``None``: the one default,
+        ``"auto"`` (SLICOT where installed, SciPy where SLICOT finds no solution).
 
     Returns
     -------

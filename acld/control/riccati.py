@@ -42,205 +42,29 @@ a :class:`~acld.errors.NumericalError` naming those figures.
 
 from __future__ import annotations
 
-import importlib.util
-import math
-import warnings
 import dataclasses
+import math
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
 import scipy.linalg as sla
 from scipy.linalg.lapack import dgees, dtrsyl
 
-from acld.errors import ModelError, NumericalError
+from acld.control.care_solvers import (SOLVERS, auto_order, gain, is_diagonal,  # noqa: F401
+                                       no_stabilising, slycot_available, solve_care,
+                                       solve_care_schur, solve_care_slycot)
+from acld.errors import NumericalError
 
-#: Solvers :func:`solve_care` knows.
-SOLVERS = ("scipy", "slycot", "schur")
 #: Largest accepted estimate of the relative (Frobenius) error of ``X``.
 FORWARD_TOLERANCE = 1e-8
 #: Largest accepted backward error (a backward-stable solver reaches about 1e-15).
 BACKWARD_TOLERANCE = 1e-10
 #: Most Newton refinement steps.
 MAX_NEWTON_STEPS = 4
-
-
-@lru_cache(maxsize=1)
-def slycot_available() -> bool:
-    """Whether the optional SLICOT backend (``slycot``) can be imported."""
-    return importlib.util.find_spec("slycot") is not None
-
-
-def is_diagonal(m: np.ndarray) -> bool:
-    """Whether a square matrix has no off-diagonal non-zero.
-
-    Parameters
-    ----------
-    m : numpy.ndarray
-        A square matrix.
-    """
-    return m.shape[0] == 1 or np.count_nonzero(m) == np.count_nonzero(np.diagonal(m))
-
-
-def gain(r, b, x) -> np.ndarray:
-    """``K = R^-1 B^T X`` (a division where ``R`` is diagonal).
-
-    Parameters
-    ----------
-    r, b, x : numpy.ndarray
-        ``(m, m)``, ``(n, m)``, ``(n, n)``.
-
-    Returns
-    -------
-    numpy.ndarray, shape (m, n)
-    """
-    btx = b.T @ x
-    if is_diagonal(r):
-        return btx / np.diagonal(r)[:, None]
-    return np.linalg.solve(r, btx)
-
-
-def _uncontrollable_unstable(a, b) -> list[complex]:
-    """Eigenvalues with Re >= 0 that fail the PBH rank test."""
-    lam = np.linalg.eigvals(a)
-    bad = []
-    for mu in lam[lam.real >= -1e-12 * np.abs(lam).max()]:
-        pbh = np.hstack([a - mu * np.eye(a.shape[0]), b])
-        sv = np.linalg.svd(pbh, compute_uv=False)
-        if sv[-1] <= 1e-10 * sv[0]:
-            bad.append(mu)
-    return bad
-
-
-def no_stabilising(a, b, detail: str) -> NumericalError:
-    """The error for a CARE without a (usable) stabilising solution, with the figures.
-
-    Parameters
-    ----------
-    a, b : numpy.ndarray
-        The system, for the uncontrollable unstable eigenvalues or ``max Re(eig A)``.
-    detail : str
-        What the solver or the verification found.
-
-    Returns
-    -------
-    NumericalError
-    """
-    if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
-        return NumericalError(f"Riccati: no stabilising solution ({detail})")
-    lam = np.linalg.eigvals(a)
-    bad = _uncontrollable_unstable(a, b)
-    figures = (f"uncontrollable eigenvalues with Re >= 0: "
-               f"{', '.join(f'{z:.4g}' for z in bad)}" if bad else
-               f"max Re(eig A) = {lam.real.max():.4g}")
-    return NumericalError(f"Riccati: no stabilising solution ({detail}; {figures})")
-
-
-def solve_care_schur(a, b, q, r) -> np.ndarray:
-    """Stabilising CARE solution by Laub's method (ordered real Schur form of the
-    Hamiltonian); the value behind the CasADi route.
-
-    Parameters
-    ----------
-    a, b, q, r : numpy.ndarray
-        ``(n, n), (n, m), (n, n), (m, m)``.
-
-    Returns
-    -------
-    numpy.ndarray
-        ``X = U21 U11^-1`` from the Schur vectors ``[U11; U21]`` of the stable subspace.
-
-    Raises
-    ------
-    NumericalError
-        If the Hamiltonian has eigenvalues on the imaginary axis (no ``n``-dimensional
-        stable subspace) or ``U11`` is singular.
-    """
-    n = a.shape[0]
-    g = b @ np.linalg.solve(r, b.T)
-    h = np.block([[a, -g], [-q, -a.T]])
-    _, u, sdim = sla.schur(h, output="real", sort="lhp")
-    if sdim != n:
-        raise no_stabilising(a, b, f"Schur: {sdim} of {n} Hamiltonian eigenvalues in the "
-                                   f"open left half-plane")
-    u11, u21 = u[:n, :n], u[n:, :n]
-    rcond = 1.0 / np.linalg.cond(u11)
-    if not rcond > 1e-12:
-        raise no_stabilising(a, b, f"Schur: U11 singular (reciprocal condition {rcond:.2e})")
-    return np.linalg.solve(u11.T, u21.T).T
-
-
-def solve_care_slycot(a, b, q, r) -> np.ndarray:
-    """Stabilising CARE solution by SLICOT's ``SB02MD`` (``slycot``, optional).
-
-    Parameters
-    ----------
-    a, b, q, r : numpy.ndarray
-        ``(n, n), (n, m), (n, n), (m, m)``.
-
-    Returns
-    -------
-    numpy.ndarray
-        ``X``.
-
-    Raises
-    ------
-    ModelError
-        Without ``slycot``.
-    NumericalError
-        Where SLICOT finds no stabilising solution.
-    """
-    try:
-        from slycot import sb02md, sb02mt
-    except ImportError:
-        raise ModelError("method: 'slycot' needs the optional package slycot "
-                         "(pip install 'acld[fast]')") from None
-    from slycot.exceptions import SlycotError
-
-    n, m = b.shape
-    # SB02MT/SB02MD overwrite their Fortran-ordered arguments: give them copies.
-    copy = lambda x: np.array(x, dtype=float, order="F")  # noqa: E731
-    try:
-        g = sb02mt(n, m, copy(b), copy(r))[-1]
-        x = sb02md(n, copy(a), g, copy(q), "C")[0]
-    except (SlycotError, ValueError, ArithmeticError) as exc:
-        text = " ".join(str(exc).split())
-        raise no_stabilising(a, b, f"SLICOT SB02MD: {text}") from None
-    return x
-
-
-def solve_care(a, b, q, r, solver: str = "scipy") -> np.ndarray:
-    """The bare CARE solve, unverified (the tuner's inner loop; :func:`care` verifies).
-
-    Parameters
-    ----------
-    a, b, q, r : numpy.ndarray
-        ``(n, n), (n, m), (n, n), (m, m)`` float arrays.
-    solver : {"scipy", "slycot", "schur"}
-        See the module docstring.
-
-    Returns
-    -------
-    numpy.ndarray
-        ``X``.
-
-    Raises
-    ------
-    NumericalError
-        Where the solver finds no stabilising solution.
-    """
-    # (Extreme data make the solvers warn on their way to a failure or an inaccurate
-    # answer; both are reported with figures instead, by the solver or the verification.)
-    with warnings.catch_warnings(), np.errstate(all="ignore"):
-        warnings.simplefilter("ignore", RuntimeWarning)
-        if solver == "slycot":
-            return solve_care_slycot(a, b, q, r)
-        if solver == "schur":
-            return solve_care_schur(a, b, q, r)
-        try:
-            return sla.solve_continuous_are(a, b, q, r)
-        except (np.linalg.LinAlgError, ValueError) as exc:
-            raise no_stabilising(a, b, f"SciPy: {exc}") from None
+#: From this many states on, the verification reuses a Schur form it has (SLICOT's
+#: Hamiltonian's, an earlier candidate's) where that shows the figures; below, where a
+#: Schur form costs less than the bookkeeping, every candidate gets its own.
+CHORD_STATES = 24
 
 
 @dataclass(frozen=True)
@@ -254,17 +78,21 @@ class RiccatiSolution:
     gain : numpy.ndarray, shape (m, n)
         ``K = R^-1 B^T X``.
     poles : numpy.ndarray, shape (n,)
-        Eigenvalues of ``A - B K`` (all with negative real part).
+        Eigenvalues of ``A - B K`` (all with negative real part); on SLICOT's route the
+        Hamiltonian's stable eigenvalues, which they equal to within the rounding of the
+        verified solution (python-control's ``E``).
     backward_error : float
         ``eta`` (module docstring).
     forward_error : float
-        Estimated relative error ``||X - X_exact||_F / ||X||_F``.
+        Proven bound of the relative error ``||X - X_exact||_F / ||X||_F``.
     condition : float
         ``kappa``, the estimated relative condition number of the equation.
     newton_steps : int
         Refinement steps taken (0: the solver's answer met the tolerance as it was).
     solver : str
         The solver that gave the starting solution.
+    fallback : str
+        Why ``"auto"`` did not use its first solver (SLICOT's refusal); empty otherwise.
     """
 
     x: np.ndarray
@@ -275,11 +103,12 @@ class RiccatiSolution:
     condition: float
     newton_steps: int
     solver: str
+    fallback: str = ""
 
 
 def _fro(m: np.ndarray) -> float:
     flat = m.ravel()
-    return math.sqrt(np.dot(flat, flat))
+    return math.sqrt(flat @ flat)
 
 
 def _no_select(*_):  # dgees needs a selection callback even when it does not sort
@@ -301,72 +130,157 @@ class _Norms:
     """The norms of the data the figures are relative to."""
 
     def __init__(self, a, b, q, r):
-        w = b / np.sqrt(np.diagonal(r)) if is_diagonal(r) else \
+        diagonal = is_diagonal(r)
+        self.r_diagonal = np.diagonal(r)[:, None] if diagonal else None
+        self.a, self.q = _fro(a), _fro(q)
+        if b.shape[1] == 1:  # G = b b^T / r: both norms are b^T b / r
+            self.g = self.g_two = float(b[:, 0] @ b[:, 0]) / float(r[0, 0])
+            return
+        w = b / np.sqrt(np.diagonal(r)) if diagonal else \
             sla.solve_triangular(np.linalg.cholesky(r), b.T, lower=True).T
         # G = B R^-1 B^T = W W^T: its norms are those of the m x m W^T W.
         wtw = w.T @ w
         self.g = _fro(wtw)
-        self.g_two = float(wtw[0, 0]) if wtw.shape == (1, 1) else \
-            float(np.linalg.eigvalsh(wtw)[-1]) if wtw.size else 0.0
-        self.a, self.q = _fro(a), _fro(q)
+        self.g_two = float(np.linalg.eigvalsh(wtw)[-1]) if wtw.size else 0.0
 
 
-class _Check:
-    """The verification figures of one candidate ``X`` (module docstring): the closed
-    loop's Schur form, the backward error and the Newton correction; :meth:`prove` adds
-    the condition estimate and the proven forward error."""
+class _Basis:
+    """An orthogonal ``Z`` and a quasi-triangular ``T`` with ``A_cl(X0) = Z T Z^T + E``,
+    ``||E||_F <= mismatch``: the real Schur basis every Lyapunov solve happens in."""
 
-    def __init__(self, a, b, q, r, norms: _Norms, x):
-        self.x = x
-        self.gain = k = gain(r, b, x)
-        a_cl = a - b @ k
-        if not np.isfinite(a_cl).all():
-            raise NumericalError("Riccati: the solution is not finite")
-        t, _, wr, wi, u, _, info = dgees(_no_select, a_cl)
+    def __init__(self, x0, a_cl0, z, t, poles, mismatch: float, own: bool):
+        self.x0, self.a_cl0, self.z, self.t, self.poles = x0, a_cl0, z, t, poles
+        self.mismatch = mismatch
+        self.own = own  # poles: A_cl(X0)'s own (dgees), else the Hamiltonian's
+        self.stable = bool(poles.real.max() < 0) and math.isfinite(mismatch)
+        self.inv_norm = None  # ||Omega_T^-1||, estimated by the first check in this basis
+        self._pole_bound = None
+
+    @property
+    def pole_bound(self) -> float:
+        """``1 / min |lambda_i + lambda_j|`` over ``T``'s eigenvalues (Omega_T's): a lower
+        bound of ``||Omega_T^-1||``."""
+        if self._pole_bound is None:
+            re, im = self.poles.real, self.poles.imag
+            smallest = ((re[:, None] + re[None, :])**2 + (im[:, None] + im[None, :])**2).min()
+            self._pole_bound = 1.0 / math.sqrt(smallest) if smallest > 0 else math.inf
+        return self._pole_bound
+
+    @classmethod
+    def schur(cls, a_cl, x) -> _Basis:
+        """The closed loop's own real Schur form (one ``dgees``)."""
+        t, _, wr, wi, z, _, info = dgees(_no_select, a_cl)
         if info != 0:
             raise NumericalError(f"Riccati: Schur form of the closed loop failed "
                                  f"(dgees info {info})")
-        self.poles = wr + 1j * wi
-        self.stable = bool(wr.max() < 0)
+        return cls(x, a_cl, z, t, wr + 1j * wi, 0.0, True)
+
+    @classmethod
+    def hamiltonian(cls, a_cl, x, hint) -> _Basis:
+        """The closed loop's Schur form from SLICOT's ordered Schur form ``S`` of the
+        Hamiltonian with vectors ``U``: ``A U11 - G U21 = U11 S11`` gives
+        ``A_cl = U11 S11 U11^-1 = Z (R S11 R^-1) Z^T`` with ``U11 = Z R`` (QR), and
+        ``R S11 R^-1`` is quasi-triangular with ``S11``'s blocks: a QR factorisation and
+        two triangular products instead of a Schur decomposition. ``mismatch`` is
+        measured, not assumed."""
+        s, u, w = hint
+        n = x.shape[0]
+        s11 = s[:n, :n]
+        z, rr = np.linalg.qr(u[:n, :n])
+        t = np.triu(sla.solve_triangular(rr, (rr @ s11).T, trans="T",
+                                         check_finite=False).T, -1)
+        diagonal = np.arange(n - 1)
+        single = np.diagonal(s11, -1) == 0
+        t[diagonal[single] + 1, diagonal[single]] = 0.0
+        mismatch = _fro(a_cl - z @ t @ z.T)
+        return cls(x, a_cl, z, t, w[:n], mismatch if math.isfinite(mismatch) else math.inf,
+                   False)
+
+
+class _Check:
+    """The verification figures of one candidate ``X`` (module docstring) in a Schur
+    basis (its own closed loop's where ``basis`` is None): the backward error and the
+    Newton correction; :meth:`prove` adds the condition estimate and the proven forward
+    error. In another candidate's basis (or the Hamiltonian's) the correction is a chord
+    step, and the difference of the two closed loops enters every bound (Banach's
+    lemma: ``||Omega_X^-1|| <= ||Omega_T^-1|| / (1 - delta)``)."""
+
+    def __init__(self, a, b, q, r, norms: _Norms, x, basis: _Basis | None = None,
+                 hint=None):
+        self.x, self.norms = x, norms
+        btx = b.T @ x
+        self.gain = k = btx / norms.r_diagonal if norms.r_diagonal is not None else \
+            np.linalg.solve(r, btx)
+        self.a_cl = a_cl = a - b @ k
+        if not np.isfinite(a_cl).all():
+            raise NumericalError("Riccati: the solution is not finite")
+        if basis is None:
+            basis = _Basis.schur(a_cl, x) if hint is None else \
+                _Basis.hamiltonian(a_cl, x, hint)
+        self.basis = basis
         xa = x @ a
-        self.residual = res = xa + xa.T - (x @ b) @ k + q
+        self.residual = res = xa + xa.T - btx.T @ k + q
         self.x_norm = x_norm = _fro(x)
         self.scale = norms.q + 2 * norms.a * x_norm + norms.g * x_norm**2
         self.residual_norm = _fro(res)
         self.backward_error = self.residual_norm / self.scale if self.scale > 0 else 0.0
-        self.t, self.u, self.g_two = t, u, norms.g_two
         self.forward_error = self.condition = self.kantorovich = self.step = math.inf
+        # ||Omega_X - Omega_T|| <= 2 ||A_cl(X) - Z T Z^T||_2 <= perturbation.
+        drift = 0.0 if x is basis.x0 else _fro(a_cl - basis.a_cl0)
+        self.perturbation = 2 * (basis.mismatch + drift)
+        # delta < 1: Omega is invertible all the way from T to this closed loop, so no
+        # eigenvalue crossed the imaginary axis (lambda + conj(lambda) = 0 would make
+        # it singular): the closed loop is as stable as T. (Checked first with the
+        # cheap lower bound of ||Omega_T^-1||: a basis too far away costs no solve.)
+        self.delta = 0.0 if self.perturbation == 0 else \
+            (basis.inv_norm or basis.pole_bound) * self.perturbation
+        self.stable = basis.stable and self.delta < 1
         if not self.stable:
             return
-        # Newton correction in the Schur basis: T^T D~ + D~ T = -U^T Res U.
-        self.correction = d = _lyapunov_schur(t, -(u.T @ res @ u))
+        # Newton correction in the Schur basis: T^T D~ + D~ T = -Z^T Res Z.
+        z = basis.z
+        self.correction = d = _lyapunov_schur(basis.t, -(z.T @ res @ z))
         self.d_norm = d_norm = _fro(d)
         self.step = d_norm / x_norm if x_norm > 0 else (0.0 if d_norm == 0 else math.inf)
+        if basis.inv_norm is None:
+            basis.inv_norm = self._inverse_norm()
+        if self.perturbation:
+            self.delta = basis.inv_norm * self.perturbation
+            self.stable = self.delta < 1
+
+    def _inverse_norm(self) -> float:
+        """``||Omega_T^-1||`` estimated from below, the larger of: the correction over
+        the residual; one power step of ``Omega^-* Omega^-1`` from the correction (or
+        from ``Omega^-1(I)`` where the residual is exactly zero), usually within a few;
+        ``1 / min |lambda_i + lambda_j|`` (Omega's eigenvalues), exact for a normal
+        closed loop, e.g. lightly damped modal coordinates, where the power step can be
+        3x low, far low for a non-normal one, where the power step is not."""
+        d, d_norm, t = self.correction, self.d_norm, self.basis.t
+        start = d if d_norm > 0 else _lyapunov_schur(t, np.eye(t.shape[0]))
+        return max(d_norm / self.residual_norm if d_norm > 0 else 0.0,
+                   _fro(_lyapunov_schur(t, start / _fro(start), adjoint=True)),
+                   self.basis.pole_bound)
 
     def prove(self) -> _Check:
-        """Estimate ``||Omega^-1||`` and, by Newton-Kantorovich, bound the error."""
+        """Bound the error by Newton-Kantorovich and estimate the condition number."""
         if not self.stable or math.isfinite(self.condition):
             return self
-        d, d_norm, t = self.correction, self.d_norm, self.t
-        # One power step of Omega^-* Omega^-1 from the correction (or from Omega^-1(I)
-        # where the residual is exactly zero): a lower bound, usually within a few.
-        start = d if d_norm > 0 else _lyapunov_schur(t, np.eye(t.shape[0]))
-        # Also 1 / min |lambda_i + lambda_j| (Omega's eigenvalues): exact for a normal
-        # closed loop, e.g. lightly damped modal coordinates, where the power step can be
-        # 3x low; far low for a non-normal one, where the power step is not.
-        poles = self.poles
-        inv_norm = max(d_norm / self.residual_norm if d_norm > 0 else 0.0,
-                       _fro(_lyapunov_schur(t, start / _fro(start), adjoint=True)),
-                       1.0 / np.abs(poles[:, None] + poles[None, :]).min())
-        # Newton-Kantorovich: with beta = ||Omega^-1||, gamma = 2 ||G||_2 (the Lipschitz
-        # constant of the derivative) and eta = ||D||, h = beta gamma eta <= 1/2 proves
-        # an exact solution within eta (1 - sqrt(1 - 2 h)) / h <= 2 eta of X.
-        self.kantorovich = h = 2 * inv_norm * self.g_two * d_norm
+        inv_norm, g_two = self.basis.inv_norm, self.norms.g_two
+        # beta >= ||Omega_X^-1||, eta >= the exact Newton correction's norm.
+        beta = inv_norm / (1 - self.delta)
+        eta = self.d_norm / (1 - self.delta)
+        # Newton-Kantorovich: with gamma = 2 ||G||_2 (the Lipschitz constant of the
+        # derivative), h = beta gamma eta <= 1/2 proves an exact solution within
+        # eta (1 - sqrt(1 - 2 h)) / h <= 2 eta of X.
+        self.kantorovich = h = 2 * beta * g_two * eta
         if self.x_norm > 0:
-            self.condition = inv_norm * self.scale / self.x_norm
+            self.condition = beta * self.scale / self.x_norm
             if h <= 0.5:
-                self.forward_error = 2 / (1 + math.sqrt(1 - 2 * h)) * self.step
-        elif d_norm == 0:
+                radius = 2 / (1 + math.sqrt(1 - 2 * h)) * eta
+                # ... and the stabilising one: Omega stays invertible out to it.
+                if inv_norm * (self.perturbation + 2 * g_two * radius) < 1:
+                    self.forward_error = radius / self.x_norm
+        elif self.d_norm == 0:
             self.forward_error = 0.0
         return self
 
@@ -376,12 +290,21 @@ class _Check:
                 and self.prove().forward_error <= tolerance)
 
     def refined(self) -> np.ndarray:
-        x = self.x + self.u @ self.correction @ self.u.T
+        z = self.basis.z
+        x = self.x + z @ self.correction @ z.T
         return 0.5 * (x + x.T)
+
+    def poles(self) -> np.ndarray:
+        """The closed-loop eigenvalues: the basis' where they are this closed loop's (or
+        the Hamiltonian's), else computed."""
+        basis = self.basis
+        if not basis.own or self.x is basis.x0:
+            return basis.poles
+        return np.linalg.eigvals(self.a_cl)
 
 
 def verify_care(a, b, q, r, x, solver: str = "scipy",
-                tolerance: float = FORWARD_TOLERANCE) -> RiccatiSolution:
+                tolerance: float = FORWARD_TOLERANCE, hint=None) -> RiccatiSolution:
     """Verify (and where needed refine) a candidate stabilising CARE solution.
 
     Parameters
@@ -394,6 +317,10 @@ def verify_care(a, b, q, r, x, solver: str = "scipy",
         Its origin, for the messages and the result.
     tolerance : float
         Largest accepted estimated relative forward error.
+    hint : tuple, optional
+        SLICOT's ordered Schur form of the Hamiltonian (``solve_care_slycot(...,
+        schur=True)``): the closed loop's Schur basis is derived from it instead of
+        computed (used where it shows the figures; otherwise the closed loop's own).
 
     Returns
     -------
@@ -409,7 +336,7 @@ def verify_care(a, b, q, r, x, solver: str = "scipy",
     x = np.asarray(x, dtype=float)
     with np.errstate(all="ignore"):  # overflow shows as a non-finite figure, refused
         try:
-            return _verify(a, b, q, r, x, solver, tolerance)
+            return _verify(a, b, q, r, x, solver, tolerance, hint)
         except NumericalError:
             scale = _balancing(a, b, r, x)
             if scale is None:
@@ -439,34 +366,47 @@ def _balancing(a, b, r, x) -> np.ndarray | None:
     return None if np.all(scale == 1.0) else scale
 
 
-def _verify(a, b, q, r, x, solver, tolerance) -> RiccatiSolution:
+def _verify(a, b, q, r, x, solver, tolerance, hint=None) -> RiccatiSolution:
     if not np.isfinite(x).all():
         raise no_stabilising(a, b, f"{solver}: solution not finite")
     x = 0.5 * (x + x.T)
     norms = _Norms(a, b, q, r)
-    check = _Check(a, b, q, r, norms, x)
+    check = _Check(a, b, q, r, norms, x, hint=hint if x.shape[0] >= CHORD_STATES else None)
+    if hint is not None and not check.stable:  # the Hamiltonian's basis shows too little
+        check = _Check(a, b, q, r, norms, x)
     for step in range(MAX_NEWTON_STEPS + 1):
         if not check.stable:
             raise no_stabilising(a, b, f"{solver}: closed loop not stable, max Re(E) = "
-                                       f"{check.poles.real.max():.4g}")
+                                       f"{check.poles().real.max():.4g}")
         if check.accepted(tolerance):
-            return RiccatiSolution(check.x, check.gain, check.poles, check.backward_error,
+            return RiccatiSolution(check.x, check.gain, check.poles(), check.backward_error,
                                    check.forward_error, check.condition, step, solver)
         if step == MAX_NEWTON_STEPS:
             break
-        try:
-            candidate = _Check(a, b, q, r, norms, check.refined())
-        except NumericalError:
-            break
-        # Refinement helps only while each step at least halves the correction: it
-        # stops at the rounding floor, or outside Newton's region of fast convergence.
-        if not (candidate.stable and candidate.step < 0.5 * check.step):
+        candidate = _refine(a, b, q, r, norms, check)
+        if candidate is None:
             break
         check = candidate
     raise NumericalError(
         f"Riccati ({solver}): the solution cannot be verified to relative error "
         f"{tolerance:.0e}: {_figures(check.prove())}, after {step} Newton "
         f"step{'s' if step != 1 else ''}")
+
+
+def _refine(a, b, q, r, norms, check: _Check) -> _Check | None:
+    """The next candidate ``X + D``, checked in the same Schur basis (a chord step: no
+    new Schur form), else in its own (a Newton step); ``None`` where neither at least
+    halves the correction. Refinement helps only while each step does: it stops at the
+    rounding floor, or outside Newton's region of fast convergence."""
+    x = check.refined()
+    for basis in ((check.basis, None) if x.shape[0] >= CHORD_STATES else (None,)):
+        try:
+            candidate = _Check(a, b, q, r, norms, x, basis)
+        except NumericalError:
+            return None
+        if candidate.stable and candidate.step < 0.5 * check.step:
+            return candidate
+    return None
 
 
 def _figures(check: _Check) -> str:
@@ -478,7 +418,7 @@ def _figures(check: _Check) -> str:
             f"{check.condition:.2e}")
 
 
-def care(a, b, q, r, solver: str = "scipy",
+def care(a, b, q, r, solver: str = "auto",
          tolerance: float = FORWARD_TOLERANCE) -> RiccatiSolution:
     """Solve the CARE with ``solver`` and verify the solution (:func:`verify_care`).
 
@@ -487,8 +427,10 @@ def care(a, b, q, r, solver: str = "scipy",
     a, b, q, r : numpy.ndarray
         ``(n, n), (n, m), (n, n), (m, m)`` finite float arrays, ``Q`` and ``R``
         symmetric, ``R`` positive definite.
-    solver : {"scipy", "slycot", "schur"}
-        See the module docstring.
+    solver : {"auto", "scipy", "slycot", "schur"}
+        See :mod:`acld.control.care_solvers`; ``"auto"``: SLICOT where installed, then
+        SciPy where SLICOT finds no stabilising solution or its answer fails the
+        verification (the result's ``solver`` and ``fallback`` say which and why).
     tolerance : float
         Largest accepted estimated relative forward error.
 
@@ -500,6 +442,23 @@ def care(a, b, q, r, solver: str = "scipy",
     ------
     NumericalError
         Where the solver finds no stabilising solution, or the solution fails its
-        verification.
+        verification (for ``"auto"``, where every solver's does).
     """
-    return verify_care(a, b, q, r, solve_care(a, b, q, r, solver), solver, tolerance)
+    if solver != "auto":
+        if solver == "slycot":
+            x, hint = solve_care_slycot(a, b, q, r, schur=True)
+            return verify_care(a, b, q, r, x, solver, tolerance, hint)
+        return verify_care(a, b, q, r, solve_care(a, b, q, r, solver), solver, tolerance)
+    *first, last = auto_order()
+    refusals = []
+    for name in first:
+        try:
+            return care(a, b, q, r, name, tolerance)
+        except NumericalError as exc:
+            refusals.append(f"{name}: {exc}")
+    fallback = "; ".join(refusals)
+    try:
+        solution = care(a, b, q, r, last, tolerance)
+    except NumericalError as exc:
+        raise NumericalError(f"{exc} (first {fallback})" if fallback else str(exc)) from None
+    return dataclasses.replace(solution, fallback=fallback)
