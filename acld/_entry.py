@@ -11,11 +11,22 @@ the command line's own line and exit code: ``acld: interrupted`` (130),
 
 import os
 import signal
+import sys
 
 
-def _early(signum, frame):  # async-signal-safe: one write, then _exit
-    text = b"acld: interrupted\n" if signum == signal.SIGINT else b"acld: terminated\n"
-    os.write(2, text)
+def _early(signum, frame):  # one write, then _exit
+    # After a command stopped by a signal has printed its line (acld.cli.signals), a late
+    # signal (another one sent to the group, a redelivery) only ends the process, with
+    # the signal's code: one line in all.
+    done = sys.modules.get("acld.cli.signals")
+    if done is None or not done.Signals.stopped:
+        os.write(2, b"acld: interrupted\n" if signum == signal.SIGINT else
+                 b"acld: terminated\n")
+    else:  # (a Python handler, run between bytecodes: the command's output is kept)
+        try:
+            sys.stdout.flush()
+        except (OSError, ValueError):
+            pass
     os._exit(128 + signum)
 
 

@@ -316,3 +316,18 @@ def test_internal_modes_in_the_text_and_json_outputs(tmp_path, capsys):
     assert main(["lqr", str(path), "--keep-internal-modes", "--json"]) == 0
     err = capsys.readouterr().err
     assert "cannot be reached by the piezo voltage (damped" in err
+
+
+def test_an_undamped_beam_prints_zero_damping_not_minus_zero(capsys):
+    # The bare beam (acld/data/bare.toml) has no damping at all: D = 0, so its eigenvalues
+    # are +-i omega exactly and each damping ratio is zero; -Re/|lambda| made it -0.0,
+    # printed "-0.00000" (issue 17). A zero has no sign in the output.
+    from importlib import resources
+
+    path = str(resources.files("acld.data").joinpath("bare.toml"))
+    assert main(["modes", path]) == 0
+    text = capsys.readouterr().out
+    assert "-0.0" not in text and " 0.00000" in text
+    assert main(["modes", path, "--json"]) == 0
+    ratios = json.loads(capsys.readouterr().out)["damping_ratios"]
+    assert len(ratios) == 4 and all(z == 0 and np.copysign(1.0, z) == 1.0 for z in ratios)

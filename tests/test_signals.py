@@ -173,3 +173,42 @@ def test_a_termination_python_would_ignore_is_delivered_again():
             for _ in range(500):  # 5 s at most
                 time.sleep(0.01)
     assert signal.getsignal(signal.SIGTERM) is before
+
+
+#: A command whose SIGTERM Python ignored once (raised in ``__del__``: a redelivery is
+#: due 10 ms later) and whose run then ends another way first (as when the same signal,
+#: sent to the whole group, breaks its worker pool): the redelivery must neither be
+#: raised while that way out is handled (it would escape as a traceback) nor reach the
+#: entry module's handler once Signals has restored it (a second line).
+_LATE_REDELIVERY = """
+import os, signal, sys, time
+import acld._entry  # its handler: the one restored when the command ends
+from acld.cli.signals import Signals
+
+class Finaliser:
+    def __del__(self):
+        os.kill(os.getpid(), signal.SIGTERM)
+
+with Signals() as signals:
+    try:
+        Finaliser()
+        raise RuntimeError("the pool broke")
+    except RuntimeError:
+        assert signals.terminating
+        time.sleep(0.05)  # the redelivery comes while the way out is being handled
+        print("acld: terminated", file=sys.stderr)
+time.sleep(0.2)
+print("done", flush=True)
+sys.exit(143)
+"""
+
+
+def test_a_redelivery_due_when_the_command_ends_prints_no_second_line():
+    # The flaky `tune` stopped through its process group printed "acld: terminated"
+    # twice: the parent's line, then the entry module's for a redelivered SIGTERM after
+    # Signals had restored it. One line, the command's exit code, its output kept.
+    done = subprocess.run([sys.executable, "-c", _LATE_REDELIVERY], capture_output=True,
+                          text=True, timeout=60)
+    assert done.stderr.count("acld: terminated") == 1, done.stderr
+    assert done.returncode == 143
+    assert done.stdout == "done\n"

@@ -25,16 +25,24 @@ class Signals:
     both signals are blocked across the fork and the child ignores SIGINT (and dies of
     SIGTERM) before it unblocks them. An exception raised by a signal handler while Python
     runs a callback whose exceptions it ignores (an at-fork hook, ``__del__``) would be
-    lost: it is caught by :func:`sys.unraisablehook` and delivered again. And a second
+    lost: it is caught by :func:`sys.unraisablehook` and delivered again, a moment later
+    and until the command ends (never inside the handling of another exception, the way
+    out the command may already be on, and never after the command ended). And a second
     SIGTERM ends the process at once, as a stuck cleanup would otherwise need SIGKILL.
     """
 
     active = False  # read at fork: are new children workers of a running command?
+    #: Set when a command stopped by a signal has ended (its line printed, or about to be):
+    #: a late signal then ends the process without a second line (``acld._entry``).
+    stopped = False
     _SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
     def __enter__(self):
         self.terminating = self.interrupted = False
         self._redeliver = False
+        self._closed = self._redelivering = False
+        self._timer = None
+        self._lock = threading.Lock()
         self._previous = None
         self._previous_hook = sys.unraisablehook
         if threading.current_thread() is threading.main_thread():
@@ -44,6 +52,16 @@ class Signals:
         return self
 
     def _handle(self, signum, frame):
+        if self._closed:  # a redelivery made as the command ended: it has stopped anyway
+            return
+        if self._redelivering:
+            self._redelivering = False
+            if sys.exc_info()[1] is not None:
+                # The main thread is handling an exception (on its way out, e.g. from a
+                # pool the same signal broke): raised there, this one would replace it
+                # and escape the command line's handler. Again a moment later.
+                self._schedule(signum)
+                return
         if signum == signal.SIGINT:
             self.interrupted = True
             raise KeyboardInterrupt
@@ -60,11 +78,38 @@ class Signals:
             signum = signal.SIGTERM if self._redeliver else signal.SIGINT
             # From another thread, a moment later: raised inside this hook, the exception
             # would be ignored again.
-            threading.Timer(0.01, _interrupt_main, (signum,)).start()
+            self._schedule(signum)
             return
         self._previous_hook(unraisable)
 
+    def _schedule(self, signum: int) -> None:
+        with self._lock:
+            if not self._closed:
+                self._timer = threading.Timer(0.01, self._deliver, (signum,))
+                self._timer.start()
+
+    def _deliver(self, signum: int) -> None:
+        with self._lock:
+            if not self._closed:
+                self._redelivering = True
+                _interrupt_main(signum)
+
     def __exit__(self, *exc):
+        # A redelivery still due when the command ends (e.g. its pool broke first, under
+        # the same signal sent to the whole group, and the run is already on its way
+        # out) is cancelled; one already made runs _handle here, before the handlers
+        # are restored (the join's own bytecode handles it), and is ignored: otherwise
+        # the entry module's handler would print the line a second time.
+        with self._lock:
+            self._closed = True
+            timer = self._timer
+        if timer is not None:
+            timer.cancel()
+            timer.join()
+            for _ in range(2):  # (a backward jump: Python handles a pending signal here)
+                pass
+        if self.terminating or self.interrupted:
+            Signals.stopped = True
         if self._previous is not None:
             for s, handler in self._previous.items():
                 signal.signal(s, handler)

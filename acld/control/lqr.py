@@ -217,7 +217,7 @@ def closed_loop_modes(eigenvalues: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         Closed-loop eigenvalues (rad/s).
     """
     lam = np.asarray(eigenvalues)[oscillatory_indices(eigenvalues)]
-    return np.abs(lam) / (2 * np.pi), -lam.real / np.abs(lam)
+    return np.abs(lam) / (2 * np.pi), -lam.real / np.abs(lam) + 0.0  # (no -0.0)
 
 
 def diagonal_weights(model, q, r) -> tuple[np.ndarray, np.ndarray]:

@@ -147,7 +147,8 @@ def modes_from_eigenvalues(eigenvalues: np.ndarray) -> ModalResult:
     creep = -lam[real_indices(lam)].real
     mag = np.abs(osc)
     return ModalResult(eigenvalues=osc, frequencies_hz=mag / (2 * np.pi),
-                       damping_ratios=-osc.real / mag, creep_rates=creep)
+                       # (+ 0.0: an undamped mode's -0.0 is a zero damping)
+                       damping_ratios=-osc.real / mag + 0.0, creep_rates=creep)
 
 
 def modal_analysis(mass, damping, stiffness) -> ModalResult:

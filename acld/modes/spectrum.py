@@ -146,7 +146,8 @@ class ModeSet:
         """Frequencies, damping ratios and creep rates as a :class:`ModalResult`."""
         mag = np.abs(self.eigenvalues)
         return ModalResult(eigenvalues=self.eigenvalues, frequencies_hz=mag / (2 * np.pi),
-                           damping_ratios=-self.eigenvalues.real / mag,
+                           # (+ 0.0: an undamped mode's -0.0 is a zero damping)
+                           damping_ratios=-self.eigenvalues.real / mag + 0.0,
                            creep_rates=-self.creep_eigenvalues.real,
                            internal_eigenvalues=self.internal_eigenvalues)
 
