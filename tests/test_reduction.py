@@ -405,3 +405,27 @@ def test_condensation_stop_message_says_a_growing_error_grows():
     assert "does not fall (it grows by a factor 1.2000 per iteration)" in text
     assert "cannot be reached" in text and "inf" not in text
     assert "modes --model full" in text and "multi-term" not in text
+
+
+def test_condensed_modes_are_the_structures_with_the_internal_ones_skipped():
+    # A one-term layer with zeta = 0.132 (structure 1 otherwise): its GHM-internal mode
+    # near 591 Hz stays oscillatory (34% damping) and lies below the structural mode 4
+    # (867 Hz). The issue: `modes --model condensed` listed it as mode 4, with an empty
+    # skipped list. Reference: the full GHM model's own structural modes and its skipped
+    # internal modes (acld.full_modes, an independent eigen-solve of the uncondensed
+    # model).
+    cfg = _with_patch(terms=[(6.0, 0.132, 1e4)])
+    model = acld.build_model(cfg)
+    full = acld.full_modes(model, 4)
+    condensed = condense_dissipation_coordinates(model, n_modes=4, reference=full)
+    assert np.any(np.abs(condensed.modes.eigenvalues[:4] - full.eigenvalues[:4])
+                  > 0.01 * np.abs(full.eigenvalues[:4]))  # by position: an internal mode
+    modes = condensed.structural_modes
+    # (the condensation's own tolerance, 5e-5, bounds these errors)
+    np.testing.assert_allclose(modes.frequencies_hz, full.frequencies_hz[:4], rtol=5e-5)
+    np.testing.assert_allclose(modes.damping_ratios, full.damping_ratios[:4], rtol=5e-5)
+    # What was skipped is what the full model skips below mode 4 (one internal mode).
+    below = full.internal_eigenvalues[np.abs(full.internal_eigenvalues)
+                                      <= np.abs(full.eigenvalues[3])]
+    assert modes.internal_eigenvalues.size == below.size == 1
+    np.testing.assert_allclose(modes.internal_eigenvalues, below, rtol=1e-3)

@@ -72,7 +72,7 @@ def run(args) -> int:
         condensed = condense_dissipation_coordinates(model, n_modes=args.modes, tol=args.tol,
                                                      max_iterations=args.max_iterations,
                                                      reference=reference)
-        modes = condensed.modes.first(args.modes)
+        modes = condensed.structural_modes.first(args.modes)
         extra = {"iterations": condensed.iterations,
                  "frequency_error": condensed.frequency_error,
                  "damping_error": condensed.damping_error,

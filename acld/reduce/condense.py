@@ -105,6 +105,20 @@ class CondensedModel:
         return self.history[-1].damping_error
 
     @property
+    def structural_modes(self) -> ModalResult:
+        """The condensed model's modes that are the structure's: those matched to the
+        full model's retained modes (:func:`matched`), in their order, with the
+        remnants of GHM-internal modes among them as ``internal_eigenvalues`` (where a
+        lightly damped layer leaves them oscillatory, they sit between the structural
+        ones, and listing modes by position would show them as modes)."""
+        pick = matched(self.modes, self.reference)
+        lam = self.modes.eigenvalues
+        rest = np.setdiff1d(np.arange(lam.size), pick)
+        skipped = lam[rest[np.abs(lam[rest]) <= np.abs(lam[pick]).max()]] if pick.size else lam[:0]
+        return ModalResult(lam[pick], self.modes.frequencies_hz[pick],
+                           self.modes.damping_ratios[pick], self.modes.creep_rates, skipped)
+
+    @property
     def guyan(self) -> CondensationStep:
         """Errors of the static (Guyan) condensation, Eq. (25) alone."""
         return self.history[0]
