@@ -142,9 +142,15 @@ def test_casadi_reports_an_imaginary_axis_hamiltonian():
 
 
 def test_slycot_missing_is_a_clear_error(monkeypatch):
+    from acld.control.care_solvers import _slicot
+
     monkeypatch.setitem(sys.modules, "slycot", None)  # import slycot now fails
-    with pytest.raises(acld.ModelError, match="needs the optional package slycot"):
-        lqr(-np.eye(2), np.ones((2, 1)), np.eye(2), [[1.0]], method="slycot")
+    _slicot.cache_clear()  # (imported once per process: as if for the first time)
+    try:
+        with pytest.raises(acld.ModelError, match="needs the optional package slycot"):
+            lqr(-np.eye(2), np.ones((2, 1)), np.eye(2), [[1.0]], method="slycot")
+    finally:
+        _slicot.cache_clear()
 
 
 @pytest.mark.parametrize("q, r, match", [

@@ -293,22 +293,36 @@ def test_cli_lqg_two_patches_has_no_margins_but_checks_the_loop(capsys, tmp_path
     assert load_controller(out).c.shape == (2, 20)  # two voltages out
 
 
-def test_lqr_and_lqg_report_their_riccati_solver(tmp_path, capsys):
-    # lqr uses the one default solver (SLICOT where installed); lqg's robust design keeps
-    # SciPy (SLICOT's SB02MD finds no stabilising solution with the roll-off filter), and
-    # each CLI says which. Without the filter, SLICOT and SciPy give the same controller
-    # to solver accuracy.
+def test_lqr_and_lqg_report_their_riccati_solver(tmp_path, capsys, monkeypatch):
+    # One default for every Riccati solve, "auto": SLICOT where installed, SciPy where
+    # SLICOT's answer fails (its SB02MD finds no stabilising solution of the roll-off
+    # filter's Kalman equation on structure 1); each CLI says which. Without the
+    # filter, SLICOT and SciPy give the same controller to solver accuracy.
+    import acld.control.lqg as lqg_module
     from acld.control.lqr import default_method, slycot_available
+
+    solutions = []
+    def watched(*args, **kwargs):  # (records what the Kalman filter's lqr returned)
+        result = lqr(*args, **kwargs)
+        solutions.append(result.riccati)
+        return result
+
+    monkeypatch.setattr(lqg_module, "lqr", watched)
 
     outputs = []
     for command in (["lqr", "--duration", "0.05"],
                     ["lqg", "--sensor", "tip_displacement", "--output", tmp_path / "c.npz"]):
         assert main([str(a) for a in command] + ["--paper", "structure1", "--json"]) == 0
         outputs.append(json.loads(capsys.readouterr().out))
-    assert outputs[0]["method"] == default_method()
-    assert outputs[1]["method"] == "scipy"
+    assert outputs[0]["method"] == outputs[1]["method"] == default_method() == "auto"
+    used = "slycot" if slycot_available() else "scipy"
+    assert outputs[0]["riccati"]["solver"] == used
     if not slycot_available():
         return
+    # The Kalman equation with the filter: SLICOT refused, SciPy's answer was verified.
+    assert [s.solver for s in solutions] == ["scipy"]
+    assert "SLICOT SB02MD" in solutions[0].fallback
+    assert solutions[0].forward_error <= 1e-8
     s1 = acld.reduce_model(acld.paper_config("structure1")).reduced
     fast = design_lqg(s1, np.ones(8), 0.01, method="slycot", rolloff=None)
     scipy_ = design_lqg(s1, np.ones(8), 0.01, method="scipy", rolloff=None)

@@ -220,3 +220,105 @@ def test_every_solver_is_refined_to_the_same_answer_on_a_100_state_beam(beam_100
         assert _relative(k1[1], k2[1]) <= 1e-13
         assert _relative(k1[0], k2[0]) <= 1e-12
     assert all(k.riccati.forward_error <= 1e-13 for k in refined)
+
+
+@pytest.fixture(scope="module")
+def beam_40_states():
+    cfg = dataclasses.replace(acld.paper_config("structure1"), elements=80)
+    model = acld.reduce_model(cfg, n_modes=20).reduced
+    a, b = model.a, model.control_input_matrix()
+    return a, b, np.eye(a.shape[0]), 0.01 * np.eye(1)
+
+
+def _own_basis_correction(a, b, q, r, x):
+    """The Newton correction of ``x`` by a Lyapunov solve written here: SciPy's
+    ``solve_continuous_lyapunov`` (Bartels-Stewart on its own Schur form of A_cl)."""
+    k = np.linalg.solve(r, b.T @ x)
+    a_cl = a - b @ k
+    res = a.T @ x + x @ a - x @ b @ k + q
+    import scipy.linalg as sla
+
+    return sla.solve_continuous_lyapunov(a_cl.T, -res)
+
+
+@pytest.mark.skipif(not riccati.slycot_available(), reason="slycot not installed")
+def test_slicots_hamiltonian_basis_gives_the_closed_loops_figures(beam_40_states):
+    # SLICOT's Schur form of the Hamiltonian gives the closed loop's, A_cl ~ Z T Z^T,
+    # without a Schur decomposition of A_cl. Banach's lemma then bounds the correction
+    # computed in it against the exact Newton correction: within delta / (1 - delta) of
+    # it (the reference: SciPy's own Lyapunov solve of the same equation). SLICOT's X
+    # perturbed by 1e-8 (symmetric), so that the correction is not rounding alone.
+    a, b, q, r = beam_40_states
+    x, hint = riccati.solve_care_slycot(a, b, q, r, schur=True)
+    e = np.random.default_rng(5).standard_normal(x.shape)
+    x = 0.5 * (x + x.T) + (e + e.T) * 1e-8 * np.linalg.norm(x) / np.linalg.norm(e + e.T)
+    check = riccati._Check(a, b, q, r, riccati._Norms(a, b, q, r), x, hint=hint)
+    assert not check.basis.own and check.stable and check.delta < 0.1
+    assert check.step == pytest.approx(1e-8, rel=0.1)
+    z = check.basis.z
+    borrowed = z @ check.correction @ z.T
+    exact = _own_basis_correction(a, b, q, r, x)
+    # (plus the two Lyapunov solves' rounding: kappa(Omega) eps relative, ~1e-9 here)
+    bound = check.delta / (1 - check.delta) + 1e-6
+    assert np.linalg.norm(borrowed - exact) <= bound * np.linalg.norm(exact)
+    solution = riccati.verify_care(a, b, q, r, x, "slycot", hint=hint)
+    reference = riccati.care(a, b, q, r, "scipy")  # another solver, its own Schur basis
+    assert _relative(solution.x, reference.x) <= 2 * TOL
+    assert solution.forward_error <= TOL
+
+
+def test_a_chord_step_is_bounded_by_the_newton_step(beam_40_states):
+    # A solution perturbed by 1e-6 (symmetric): the refinement's second candidate is
+    # checked in the first one's Schur basis (no new decomposition); its correction is
+    # within delta / (1 - delta) of the exact Newton correction computed here, and the
+    # refined answer matches an independently refined one (SciPy's).
+    a, b, q, r = beam_40_states
+    reference = riccati.care(a, b, q, r, "scipy")
+    rng = np.random.default_rng(3)
+    e = rng.standard_normal(reference.x.shape)
+    e = (e + e.T) * 1e-6 * np.linalg.norm(reference.x) / np.linalg.norm(e + e.T)
+    norms = riccati._Norms(a, b, q, r)
+    first = riccati._Check(a, b, q, r, norms, reference.x + e)
+    assert first.basis.own and first.step == pytest.approx(1e-6, rel=0.05)
+    chord = riccati._Check(a, b, q, r, norms, first.refined(), first.basis)
+    assert not chord.x is chord.basis.x0 and chord.stable and chord.delta < 0.1
+    z = chord.basis.z
+    exact = _own_basis_correction(a, b, q, r, chord.x)
+    assert np.linalg.norm(z @ chord.correction @ z.T - exact) <= (
+        chord.delta / (1 - chord.delta) + 1e-6) * np.linalg.norm(exact)
+    solution = riccati.verify_care(a, b, q, r, reference.x + e)
+    assert solution.newton_steps >= 1
+    assert _relative(solution.x, reference.x) <= 2 * TOL
+
+
+def test_auto_names_every_solver_that_refused():
+    # No stabilising solution (an unstable mode B cannot reach): SLICOT refuses, then
+    # SciPy; the message says both.
+    a, b = np.diag([1.0, -1.0]), np.array([[0.0], [1.0]])
+    with pytest.raises(NumericalError) as info:
+        riccati.care(a, b, np.eye(2), np.eye(1), "auto")
+    text = str(info.value)
+    assert "no stabilising solution" in text and "SciPy" in text
+    if riccati.slycot_available():
+        assert "first slycot" in text and "SLICOT SB02MD" in text
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not riccati.slycot_available(), reason="slycot not installed")
+def test_a_200_state_beam_is_refined_from_slicots_basis():
+    # Structure 1, 200 elements, 100 modes: SLICOT's raw answer is 6e-4 off (what
+    # python-control returns); its Hamiltonian basis cannot prove figures there (a
+    # lightly damped mode makes ||Omega^-1|| ~ 1.4e3, times the basis' 3.7e-3 mismatch),
+    # so it only guides the refinement and the proof is made in the closed loop's own
+    # basis. Reference: SciPy's answer refined in its own bases.
+    cfg = dataclasses.replace(acld.paper_config("structure1"), elements=200)
+    model = acld.reduce_model(cfg, n_modes=100).reduced
+    a, b = model.a, model.control_input_matrix()
+    q, r = np.eye(200), 0.01 * np.eye(1)
+    reference = riccati.care(a, b, q, r, "scipy")
+    assert _relative(riccati.solve_care(a, b, q, r, "slycot"), reference.x) > 1e-5
+    solution = riccati.care(a, b, q, r, "slycot")
+    assert solution.newton_steps >= 2 and solution.forward_error <= 1e-13
+    assert _relative(solution.x, reference.x) <= 1e-13
+    lam = np.sort_complex(np.linalg.eigvals(a - b @ solution.gain))
+    np.testing.assert_allclose(np.sort_complex(solution.poles), lam, rtol=1e-9)

@@ -140,6 +140,20 @@ def solve_care_schur(a, b, q, r) -> np.ndarray:
     return np.linalg.solve(u11.T, u21.T).T
 
 
+@lru_cache(maxsize=1)
+def _slicot():
+    """SLICOT's CARE routines and error (imported once: an import statement costs a few
+    microseconds even when the module is loaded, a tenth of SB02MD's time at 8 states)."""
+    try:
+        from slycot import sb02md, sb02mt
+    except ImportError:
+        raise ModelError("method: 'slycot' needs the optional package slycot "
+                         "(pip install 'acld[fast]')") from None
+    from slycot.exceptions import SlycotError
+
+    return sb02md, sb02mt, SlycotError
+
+
 def _fortran(m) -> np.ndarray:
     # SB02MT/SB02MD overwrite their Fortran-ordered arguments: give them copies.
     return np.array(m, dtype=float, order="F")
@@ -169,13 +183,7 @@ def solve_care_slycot(a, b, q, r, schur: bool = False):
     NumericalError
         Where SLICOT finds no stabilising solution.
     """
-    try:
-        from slycot import sb02md, sb02mt
-    except ImportError:
-        raise ModelError("method: 'slycot' needs the optional package slycot "
-                         "(pip install 'acld[fast]')") from None
-    from slycot.exceptions import SlycotError
-
+    sb02md, sb02mt, SlycotError = _slicot()
     n, m = b.shape
     try:
         g = sb02mt(n, m, _fortran(b), _fortran(r))[-1]

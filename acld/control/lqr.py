@@ -35,8 +35,8 @@ from acld.checks import one_of
 from acld.control.adjoints import (CARE_FUNCTION_SOLVERS, care_function,  # noqa: F401
                                    lyapunov_function, min_damping_function,
                                    solve_care_casadi, solve_lyapunov)
-from acld.control.riccati import (RiccatiSolution, care, is_diagonal, slycot_available,
-                                  verify_care)
+from acld.control.riccati import (RiccatiSolution, care, is_diagonal,  # noqa: F401
+                                  slycot_available, verify_care)
 from acld.control.riccati import solve_care as _solve_care
 from acld.control.riccati import solve_care_schur  # noqa: F401
 from acld.errors import ModelError
@@ -194,7 +194,8 @@ def lqr(a, b, q, r, method: str | None = "auto") -> LqrResult:
         eigenvalues), or the solution cannot be verified to the tolerance (with its
         backward error, estimated forward error and condition estimate).
     """
-    method = default_method() if method is None else one_of("method", method, METHODS)
+    if method != "auto":
+        method = default_method() if method is None else one_of("method", method, METHODS)
     a = np.atleast_2d(np.asarray(a, dtype=float))
     n = a.shape[0]
     a = _matrix("A", a, (n, n))

@@ -4,11 +4,12 @@ verified, whatever solver found the solution.
 ``A^T X + X A - X G X + Q = 0`` with ``G = B R^-1 B^T``; the stabilising solution makes
 ``A_cl = A - B K``, ``K = R^-1 B^T X``, stable.
 
-Solvers (:func:`solve_care`)
+Solvers (:mod:`acld.control.care_solvers`)
     ``"scipy"``: ``scipy.linalg.solve_continuous_are`` (QZ on the extended pencil,
-    balanced); ``"slycot"``: SLICOT's ``SB02MD`` (Schur vectors of the Hamiltonian); and
+    balanced); ``"slycot"``: SLICOT's ``SB02MD`` (Schur vectors of the Hamiltonian);
     ``"schur"``: our own Laub method (:func:`solve_care_schur`, the value behind the
-    CasADi route).
+    CasADi route); and ``"auto"``, the default of :func:`care` and of every Riccati solve
+    in acld: SLICOT where installed, SciPy where SLICOT's answer fails.
 
 Verification (:func:`verify_care`), the same for every solver
     - the backward error ``eta = ||Res(X)||_F / (||Q||_F + 2 ||A||_F ||X||_F +
@@ -31,9 +32,26 @@ Verification (:func:`verify_care`), the same for every solver
       step of ``Omega^-* Omega^-1`` and by ``1 / min |lambda_i + lambda_j|`` over the
       closed-loop poles (exact for a normal closed loop), the larger of the two.
 
-Everything after the solve happens in the real Schur basis of ``A_cl`` (one ``dgees``,
-which also gives the closed-loop eigenvalues): the Lyapunov solves are ``trsyl`` on the
-quasi-triangular factor, and Frobenius norms need no transformation back.
+    - the proof, Newton-Kantorovich: with ``beta >= ||Omega^-1||``, ``gamma = 2 ||G||_2``
+      and ``eta`` the Newton correction's norm, ``h = beta gamma eta <= 1/2`` proves an
+      exact solution within ``2 eta / (1 + sqrt(1 - 2 h))`` of ``X``, and the stabilising
+      one while ``Omega`` stays invertible out to it.
+
+Everything after the solve happens in a real Schur basis ``A_cl ~ Z T Z^T``: the Lyapunov
+solves are ``trsyl`` on the quasi-triangular ``T``, and Frobenius norms need no
+transformation back. The basis is the closed loop's own (one ``dgees``, which also gives
+the closed-loop eigenvalues), or, to save that decomposition (a quarter of SB02MD's time),
+one already at hand: SLICOT's ordered Schur form of the Hamiltonian gives the closed
+loop's (``A_cl = U11 S11 U11^-1 = Z (R S11 R^-1) Z^T`` with ``U11 = Z R``), and a
+refinement step can stay in the previous candidate's basis (a chord step). The
+difference ``E`` between the closed loop and ``Z T Z^T`` is measured and enters every
+figure by Banach's lemma (``delta = ||Omega_T^-1|| 2 ||E||_2 < 1``: ``||Omega^-1|| <=
+||Omega_T^-1|| / (1 - delta)``, the Newton correction at most ``1 / (1 - delta)`` times
+the one computed, and no eigenvalue crossed the imaginary axis on the way from ``T``, so
+the closed loop is stable). Where ``delta`` is not below 1, the borrowed basis still
+guides up to :data:`GUIDED_STEPS` refinement steps, and the proof is made in the closed
+loop's own basis (at 200 states SLICOT's answer is 6e-4 off: four such steps, then one
+Schur form, instead of three).
 
 A solution whose estimated forward error stays above :data:`FORWARD_TOLERANCE` after
 refinement, or whose backward error is above :data:`BACKWARD_TOLERANCE`, is refused with
@@ -48,23 +66,24 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg as sla
-from scipy.linalg.lapack import dgees, dtrsyl
 
 from acld.control.care_solvers import (SOLVERS, auto_order, gain, is_diagonal,  # noqa: F401
                                        no_stabilising, slycot_available, solve_care,
                                        solve_care_schur, solve_care_slycot)
+from acld.control.riccati_check import (BACKWARD_TOLERANCE, _Basis, _Check,  # noqa: F401
+                                        _fro, _lyapunov_schur, _Norms, _residual)
 from acld.errors import NumericalError
 
 #: Largest accepted estimate of the relative (Frobenius) error of ``X``.
 FORWARD_TOLERANCE = 1e-8
-#: Largest accepted backward error (a backward-stable solver reaches about 1e-15).
-BACKWARD_TOLERANCE = 1e-10
 #: Most Newton refinement steps.
 MAX_NEWTON_STEPS = 4
 #: From this many states on, the verification reuses a Schur form it has (SLICOT's
 #: Hamiltonian's, an earlier candidate's) where that shows the figures; below, where a
 #: Schur form costs less than the bookkeeping, every candidate gets its own.
 CHORD_STATES = 24
+#: Most refinement steps in a Schur basis that cannot prove the figures (:func:`_guided`).
+GUIDED_STEPS = 4
 
 
 @dataclass(frozen=True)
@@ -104,203 +123,6 @@ class RiccatiSolution:
     newton_steps: int
     solver: str
     fallback: str = ""
-
-
-def _fro(m: np.ndarray) -> float:
-    flat = m.ravel()
-    return math.sqrt(flat @ flat)
-
-
-def _no_select(*_):  # dgees needs a selection callback even when it does not sort
-    return 0
-
-
-def _lyapunov_schur(t: np.ndarray, c: np.ndarray, adjoint: bool = False) -> np.ndarray:
-    """``Y`` with ``T^T Y + Y T = C`` (``T Y + Y T^T = C`` if ``adjoint``), ``T``
-    quasi-triangular (LAPACK ``trsyl``, which scales the right side to avoid overflow)."""
-    y, scale, info = dtrsyl(t, t, c, trana="N" if adjoint else "T",
-                            tranb="T" if adjoint else "N")
-    if info < 0 or not scale > 0:
-        raise NumericalError(f"Riccati: Lyapunov solve failed (trsyl info {info}, "
-                             f"scale {scale:.3g})")
-    return y if scale == 1.0 else y / scale
-
-
-class _Norms:
-    """The norms of the data the figures are relative to."""
-
-    def __init__(self, a, b, q, r):
-        diagonal = is_diagonal(r)
-        self.r_diagonal = np.diagonal(r)[:, None] if diagonal else None
-        self.a, self.q = _fro(a), _fro(q)
-        if b.shape[1] == 1:  # G = b b^T / r: both norms are b^T b / r
-            self.g = self.g_two = float(b[:, 0] @ b[:, 0]) / float(r[0, 0])
-            return
-        w = b / np.sqrt(np.diagonal(r)) if diagonal else \
-            sla.solve_triangular(np.linalg.cholesky(r), b.T, lower=True).T
-        # G = B R^-1 B^T = W W^T: its norms are those of the m x m W^T W.
-        wtw = w.T @ w
-        self.g = _fro(wtw)
-        self.g_two = float(np.linalg.eigvalsh(wtw)[-1]) if wtw.size else 0.0
-
-
-class _Basis:
-    """An orthogonal ``Z`` and a quasi-triangular ``T`` with ``A_cl(X0) = Z T Z^T + E``,
-    ``||E||_F <= mismatch``: the real Schur basis every Lyapunov solve happens in."""
-
-    def __init__(self, x0, a_cl0, z, t, poles, mismatch: float, own: bool):
-        self.x0, self.a_cl0, self.z, self.t, self.poles = x0, a_cl0, z, t, poles
-        self.mismatch = mismatch
-        self.own = own  # poles: A_cl(X0)'s own (dgees), else the Hamiltonian's
-        self.stable = bool(poles.real.max() < 0) and math.isfinite(mismatch)
-        self.inv_norm = None  # ||Omega_T^-1||, estimated by the first check in this basis
-        self._pole_bound = None
-
-    @property
-    def pole_bound(self) -> float:
-        """``1 / min |lambda_i + lambda_j|`` over ``T``'s eigenvalues (Omega_T's): a lower
-        bound of ``||Omega_T^-1||``."""
-        if self._pole_bound is None:
-            re, im = self.poles.real, self.poles.imag
-            smallest = ((re[:, None] + re[None, :])**2 + (im[:, None] + im[None, :])**2).min()
-            self._pole_bound = 1.0 / math.sqrt(smallest) if smallest > 0 else math.inf
-        return self._pole_bound
-
-    @classmethod
-    def schur(cls, a_cl, x) -> _Basis:
-        """The closed loop's own real Schur form (one ``dgees``)."""
-        t, _, wr, wi, z, _, info = dgees(_no_select, a_cl)
-        if info != 0:
-            raise NumericalError(f"Riccati: Schur form of the closed loop failed "
-                                 f"(dgees info {info})")
-        return cls(x, a_cl, z, t, wr + 1j * wi, 0.0, True)
-
-    @classmethod
-    def hamiltonian(cls, a_cl, x, hint) -> _Basis:
-        """The closed loop's Schur form from SLICOT's ordered Schur form ``S`` of the
-        Hamiltonian with vectors ``U``: ``A U11 - G U21 = U11 S11`` gives
-        ``A_cl = U11 S11 U11^-1 = Z (R S11 R^-1) Z^T`` with ``U11 = Z R`` (QR), and
-        ``R S11 R^-1`` is quasi-triangular with ``S11``'s blocks: a QR factorisation and
-        two triangular products instead of a Schur decomposition. ``mismatch`` is
-        measured, not assumed."""
-        s, u, w = hint
-        n = x.shape[0]
-        s11 = s[:n, :n]
-        z, rr = np.linalg.qr(u[:n, :n])
-        t = np.triu(sla.solve_triangular(rr, (rr @ s11).T, trans="T",
-                                         check_finite=False).T, -1)
-        diagonal = np.arange(n - 1)
-        single = np.diagonal(s11, -1) == 0
-        t[diagonal[single] + 1, diagonal[single]] = 0.0
-        mismatch = _fro(a_cl - z @ t @ z.T)
-        return cls(x, a_cl, z, t, w[:n], mismatch if math.isfinite(mismatch) else math.inf,
-                   False)
-
-
-class _Check:
-    """The verification figures of one candidate ``X`` (module docstring) in a Schur
-    basis (its own closed loop's where ``basis`` is None): the backward error and the
-    Newton correction; :meth:`prove` adds the condition estimate and the proven forward
-    error. In another candidate's basis (or the Hamiltonian's) the correction is a chord
-    step, and the difference of the two closed loops enters every bound (Banach's
-    lemma: ``||Omega_X^-1|| <= ||Omega_T^-1|| / (1 - delta)``)."""
-
-    def __init__(self, a, b, q, r, norms: _Norms, x, basis: _Basis | None = None,
-                 hint=None):
-        self.x, self.norms = x, norms
-        btx = b.T @ x
-        self.gain = k = btx / norms.r_diagonal if norms.r_diagonal is not None else \
-            np.linalg.solve(r, btx)
-        self.a_cl = a_cl = a - b @ k
-        if not np.isfinite(a_cl).all():
-            raise NumericalError("Riccati: the solution is not finite")
-        if basis is None:
-            basis = _Basis.schur(a_cl, x) if hint is None else \
-                _Basis.hamiltonian(a_cl, x, hint)
-        self.basis = basis
-        xa = x @ a
-        self.residual = res = xa + xa.T - btx.T @ k + q
-        self.x_norm = x_norm = _fro(x)
-        self.scale = norms.q + 2 * norms.a * x_norm + norms.g * x_norm**2
-        self.residual_norm = _fro(res)
-        self.backward_error = self.residual_norm / self.scale if self.scale > 0 else 0.0
-        self.forward_error = self.condition = self.kantorovich = self.step = math.inf
-        # ||Omega_X - Omega_T|| <= 2 ||A_cl(X) - Z T Z^T||_2 <= perturbation.
-        drift = 0.0 if x is basis.x0 else _fro(a_cl - basis.a_cl0)
-        self.perturbation = 2 * (basis.mismatch + drift)
-        # delta < 1: Omega is invertible all the way from T to this closed loop, so no
-        # eigenvalue crossed the imaginary axis (lambda + conj(lambda) = 0 would make
-        # it singular): the closed loop is as stable as T. (Checked first with the
-        # cheap lower bound of ||Omega_T^-1||: a basis too far away costs no solve.)
-        self.delta = 0.0 if self.perturbation == 0 else \
-            (basis.inv_norm or basis.pole_bound) * self.perturbation
-        self.stable = basis.stable and self.delta < 1
-        if not self.stable:
-            return
-        # Newton correction in the Schur basis: T^T D~ + D~ T = -Z^T Res Z.
-        z = basis.z
-        self.correction = d = _lyapunov_schur(basis.t, -(z.T @ res @ z))
-        self.d_norm = d_norm = _fro(d)
-        self.step = d_norm / x_norm if x_norm > 0 else (0.0 if d_norm == 0 else math.inf)
-        if basis.inv_norm is None:
-            basis.inv_norm = self._inverse_norm()
-        if self.perturbation:
-            self.delta = basis.inv_norm * self.perturbation
-            self.stable = self.delta < 1
-
-    def _inverse_norm(self) -> float:
-        """``||Omega_T^-1||`` estimated from below, the larger of: the correction over
-        the residual; one power step of ``Omega^-* Omega^-1`` from the correction (or
-        from ``Omega^-1(I)`` where the residual is exactly zero), usually within a few;
-        ``1 / min |lambda_i + lambda_j|`` (Omega's eigenvalues), exact for a normal
-        closed loop, e.g. lightly damped modal coordinates, where the power step can be
-        3x low, far low for a non-normal one, where the power step is not."""
-        d, d_norm, t = self.correction, self.d_norm, self.basis.t
-        start = d if d_norm > 0 else _lyapunov_schur(t, np.eye(t.shape[0]))
-        return max(d_norm / self.residual_norm if d_norm > 0 else 0.0,
-                   _fro(_lyapunov_schur(t, start / _fro(start), adjoint=True)),
-                   self.basis.pole_bound)
-
-    def prove(self) -> _Check:
-        """Bound the error by Newton-Kantorovich and estimate the condition number."""
-        if not self.stable or math.isfinite(self.condition):
-            return self
-        inv_norm, g_two = self.basis.inv_norm, self.norms.g_two
-        # beta >= ||Omega_X^-1||, eta >= the exact Newton correction's norm.
-        beta = inv_norm / (1 - self.delta)
-        eta = self.d_norm / (1 - self.delta)
-        # Newton-Kantorovich: with gamma = 2 ||G||_2 (the Lipschitz constant of the
-        # derivative), h = beta gamma eta <= 1/2 proves an exact solution within
-        # eta (1 - sqrt(1 - 2 h)) / h <= 2 eta of X.
-        self.kantorovich = h = 2 * beta * g_two * eta
-        if self.x_norm > 0:
-            self.condition = beta * self.scale / self.x_norm
-            if h <= 0.5:
-                radius = 2 / (1 + math.sqrt(1 - 2 * h)) * eta
-                # ... and the stabilising one: Omega stays invertible out to it.
-                if inv_norm * (self.perturbation + 2 * g_two * radius) < 1:
-                    self.forward_error = radius / self.x_norm
-        elif self.d_norm == 0:
-            self.forward_error = 0.0
-        return self
-
-    def accepted(self, tolerance: float) -> bool:
-        return (self.stable and self.step <= tolerance
-                and self.backward_error <= BACKWARD_TOLERANCE
-                and self.prove().forward_error <= tolerance)
-
-    def refined(self) -> np.ndarray:
-        z = self.basis.z
-        x = self.x + z @ self.correction @ z.T
-        return 0.5 * (x + x.T)
-
-    def poles(self) -> np.ndarray:
-        """The closed-loop eigenvalues: the basis' where they are this closed loop's (or
-        the Hamiltonian's), else computed."""
-        basis = self.basis
-        if not basis.own or self.x is basis.x0:
-            return basis.poles
-        return np.linalg.eigvals(self.a_cl)
 
 
 def verify_care(a, b, q, r, x, solver: str = "scipy",
@@ -372,9 +194,16 @@ def _verify(a, b, q, r, x, solver, tolerance, hint=None) -> RiccatiSolution:
     x = 0.5 * (x + x.T)
     norms = _Norms(a, b, q, r)
     check = _Check(a, b, q, r, norms, x, hint=hint if x.shape[0] >= CHORD_STATES else None)
-    if hint is not None and not check.stable:  # the Hamiltonian's basis shows too little
-        check = _Check(a, b, q, r, norms, x)
-    for step in range(MAX_NEWTON_STEPS + 1):
+    first = 0
+    if not check.stable and not check.basis.own:  # the Hamiltonian's basis proves too little
+        guided = _guided(a, b, q, r, norms, x, check.basis, tolerance) \
+            if check.basis.stable else None
+        if guided is not None:  # ... but it led the way: the proof starts there
+            check = _Check(a, b, q, r, norms, guided[0])
+            first = guided[1]
+        if guided is None or not check.stable:
+            check, first = _Check(a, b, q, r, norms, x), 0
+    for step in range(first, MAX_NEWTON_STEPS + 1):
         if not check.stable:
             raise no_stabilising(a, b, f"{solver}: closed loop not stable, max Re(E) = "
                                        f"{check.poles().real.max():.4g}")
@@ -391,6 +220,32 @@ def _verify(a, b, q, r, x, solver, tolerance, hint=None) -> RiccatiSolution:
         f"Riccati ({solver}): the solution cannot be verified to relative error "
         f"{tolerance:.0e}: {_figures(check.prove())}, after {step} Newton "
         f"step{'s' if step != 1 else ''}")
+
+
+def _guided(a, b, q, r, norms, x, basis: _Basis, tolerance: float):
+    """``(X, steps)`` after up to :data:`GUIDED_STEPS` refinement steps in a Schur basis
+    that cannot prove anything (SLICOT's Hamiltonian one where it is too far from the
+    closed loop for Banach's lemma: a lightly damped mode makes ``||Omega^-1||`` large),
+    each a Lyapunov solve without a new Schur form; ``None`` where they do not converge.
+    Only a starting point: the proof is made in the closed loop's own basis."""
+    z, t = basis.z, basis.t
+    # Where the proof can succeed: a correction within the tolerance and within
+    # Newton-Kantorovich's h <= 1/2 (with the lower bound of ||Omega^-1||), with margin.
+    x_norm = _fro(x)
+    enough = 0.1 * min(tolerance, 0.25 / (basis.pole_bound * norms.g_two * x_norm)
+                       if norms.g_two > 0 and x_norm > 0 else tolerance)
+    previous, steps = math.inf, 0
+    while steps < GUIDED_STEPS:
+        _, res = _residual(a, b, q, r, norms, x)
+        d = z @ _lyapunov_schur(t, -(z.T @ res @ z)) @ z.T
+        size = _fro(d) / x_norm
+        if not size < 0.5 * previous:  # (NaN included)
+            return None
+        x, steps = 0.5 * ((x + d) + (x + d).T), steps + 1
+        if previous < math.inf and size * size / previous <= enough:  # the next, at this rate
+            break
+        previous = size
+    return x, steps
 
 
 def _refine(a, b, q, r, norms, check: _Check) -> _Check | None:
