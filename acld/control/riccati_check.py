@@ -9,7 +9,8 @@ import math
 
 import numpy as np
 import scipy.linalg as sla
-from scipy.linalg.lapack import dgees, dtrsyl
+from scipy.linalg.blas import dtrmm, dtrsm
+from scipy.linalg.lapack import dgees, dgeqrf, dorgqr, dtrsyl
 
 from acld.control.care_solvers import is_diagonal
 from acld.errors import NumericalError
@@ -97,15 +98,18 @@ class _Basis:
         s, u, w = hint
         n = x.shape[0]
         s11 = s[:n, :n]
-        z, rr = np.linalg.qr(u[:n, :n])
-        t = np.triu(sla.solve_triangular(rr, (rr @ s11).T, trans="T",
-                                         check_finite=False).T, -1)
+        # (LAPACK and BLAS directly: at 40 states NumPy's and SciPy's wrappers cost as
+        # much as the work.)
+        packed, tau, _, info = dgeqrf(u[:n, :n])
+        z, _, info_q = dorgqr(packed, tau)
+        rr = np.triu(packed)
+        t = np.triu(dtrsm(1.0, rr, dtrmm(1.0, rr, s11), side=1), -1)  # (R S11) R^-1
         diagonal = np.arange(n - 1)
         single = np.diagonal(s11, -1) == 0
         t[diagonal[single] + 1, diagonal[single]] = 0.0
-        mismatch = _fro(a_cl - z @ t @ z.T)
-        return cls(x, a_cl, z, t, w[:n], mismatch if math.isfinite(mismatch) else math.inf,
-                   False)
+        mismatch = _fro(a_cl - z @ t @ z.T)  # (a singular U11 makes it inf or NaN)
+        usable = math.isfinite(mismatch) and not (info or info_q)
+        return cls(x, a_cl, z, t, w[:n], mismatch if usable else math.inf, False)
 
 
 def _residual(a, b, q, r, norms, x) -> tuple[np.ndarray, np.ndarray]:
