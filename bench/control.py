@@ -61,11 +61,30 @@ def _bare_cares(a, b, q, r) -> dict:
 CARE_SIZES = ((4, 8), (20, FINE_ELEMENTS), (40, FINE_ELEMENTS), (100, 200))
 
 
+def interleaved_cpu_minimum(fns: dict, repeat: int, min_time: float = 0.05) -> dict:
+    """Like :func:`bench.timing.interleaved_minimum`, in this process's CPU time: on a
+    shared machine the other sessions' load stretches wall time but not CPU time (one
+    BLAS thread), so the ratio of two entries is steadier."""
+    best = dict.fromkeys(fns, float("inf"))
+    for _ in range(repeat):
+        for name, fn in fns.items():
+            count, start = 0, time.process_time()
+            while True:
+                fn()
+                count += 1
+                elapsed = time.process_time() - start
+                if elapsed >= min_time:
+                    break
+            best[name] = min(best[name], elapsed / count)
+    return best
+
+
 def care_side_by_side(sizes=CARE_SIZES) -> dict:
     """CARE and LQR wall times at ``2 * n_modes`` states, interleaved, and ``acld.lqr``
     over python-control's ``lqr`` and over the fastest bare CARE; with the relative error
     of python-control's ``S`` (taken against acld's verified one) and the Newton steps
-    acld needed, so a ratio above 1 shows what it bought."""
+    acld needed, so a ratio above 1 shows what it bought. The ratio over python-control
+    also in CPU time (``..._cpu_N``), steadier on a shared machine."""
     results = {}
     for n_modes, elements in sizes:
         model = large_model(n_modes, elements)
@@ -90,6 +109,12 @@ def care_side_by_side(sizes=CARE_SIZES) -> dict:
             results[f"python_control_lqr_s_relative_error_{n}"] = float(
                 np.linalg.norm(s_pc - verified[1]) / np.linalg.norm(verified[1]))
             results[f"acld_lqr_over_python_control_lqr_{n}"] = times["acld_lqr"] / times[
+                "python_control_lqr"]
+            cpu = interleaved_cpu_minimum({k: fns[k] for k in ("python_control_lqr",
+                                                               "acld_lqr")},
+                                          repeat=15 if n < 100 else 5,
+                                          min_time=0.05 if n < 100 else 0.2)
+            results[f"acld_lqr_over_python_control_lqr_cpu_{n}"] = cpu["acld_lqr"] / cpu[
                 "python_control_lqr"]
         if n == 40:
             results.update(_casadi_figures(model, fastest, times["scipy"]))

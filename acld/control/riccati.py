@@ -97,9 +97,7 @@ class RiccatiSolution:
     gain : numpy.ndarray, shape (m, n)
         ``K = R^-1 B^T X``.
     poles : numpy.ndarray, shape (n,)
-        Eigenvalues of ``A - B K`` (all with negative real part); on SLICOT's route the
-        Hamiltonian's stable eigenvalues, which they equal to within the rounding of the
-        verified solution (python-control's ``E``).
+        Eigenvalues of ``A - B K`` (all with negative real part).
     backward_error : float
         ``eta`` (module docstring).
     forward_error : float

@@ -214,9 +214,10 @@ class _Check:
         return 0.5 * (x + x.T)
 
     def poles(self) -> np.ndarray:
-        """The closed-loop eigenvalues: the basis' where they are this closed loop's (or
-        the Hamiltonian's), else computed."""
+        """The closed-loop eigenvalues: the basis' where they are this closed loop's own,
+        else computed (the Hamiltonian's, python-control's ``E``, are about 4e-8 off at
+        40 states, where ``eig(A - B K)`` is within 1e-14 of a 30-digit reference)."""
         basis = self.basis
-        if not basis.own or self.x is basis.x0:
+        if basis.own and self.x is basis.x0:
             return basis.poles
         return np.linalg.eigvals(self.a_cl)
