@@ -28,6 +28,8 @@ from acld.errors import ModelError, NumericalError
 
 #: Solvers :func:`solve_care` knows; ``"auto"`` is the default (module docstring).
 SOLVERS = ("auto", "scipy", "slycot", "schur")
+#: SB02MD's workspace, in doubles per state (its minimum is 6).
+SB02MD_WORKSPACE = 64
 
 
 @lru_cache(maxsize=1)
@@ -187,7 +189,10 @@ def solve_care_slycot(a, b, q, r, schur: bool = False):
     n, m = b.shape
     try:
         g = sb02mt(n, m, _fortran(b), _fortran(r))[-1]
-        x, _, w, s, u, _ = sb02md(n, _fortran(a), g, _fortran(q), "C")
+        # (The workspace SLICOT asks for "optimum performance": slycot's default, its
+        # minimum 6n, runs the blocked LAPACK inside unblocked, 12% slower at 200 states.)
+        x, _, w, s, u, _ = sb02md(n, _fortran(a), g, _fortran(q), "C",
+                                  ldwork=SB02MD_WORKSPACE * max(n, 1))
     except (SlycotError, ValueError, ArithmeticError) as exc:
         text = " ".join(str(exc).split()).rstrip(" ;.")
         raise no_stabilising(a, b, f"SLICOT SB02MD: {text}") from None

@@ -57,6 +57,16 @@ class _Norms:
         self.g_two = float(np.linalg.eigvalsh(wtw)[-1]) if wtw.size else 0.0
 
 
+def _block_eigenvalues(s: np.ndarray) -> np.ndarray:
+    """The eigenvalues of a quasi-triangular matrix from its 1x1 and 2x2 diagonal blocks."""
+    d = np.diagonal(s).astype(complex)
+    i = np.flatnonzero(np.diagonal(s, -1))  # a 2x2 block in rows and columns i, i + 1
+    mean = 0.5 * (d[i] + d[i + 1])
+    root = np.sqrt(0.25 * (d[i] - d[i + 1]) ** 2 + s[i, i + 1] * s[i + 1, i])
+    d[i], d[i + 1] = mean + root, mean - root
+    return d
+
+
 class _Basis:
     """An orthogonal ``Z`` and a quasi-triangular ``T`` with ``A_cl(X0) = Z T Z^T + E``,
     ``||E||_F <= mismatch``: the real Schur basis every Lyapunov solve happens in."""
@@ -95,7 +105,7 @@ class _Basis:
         ``R S11 R^-1`` is quasi-triangular with ``S11``'s blocks: a QR factorisation and
         two triangular products instead of a Schur decomposition. ``mismatch`` is
         measured, not assumed."""
-        s, u, w = hint
+        s, u, _ = hint  # (slycot rounds its eigenvalues w to single precision)
         n = x.shape[0]
         s11 = s[:n, :n]
         # (LAPACK and BLAS directly: at 40 states NumPy's and SciPy's wrappers cost as
@@ -109,7 +119,8 @@ class _Basis:
         t[diagonal[single] + 1, diagonal[single]] = 0.0
         mismatch = _fro(a_cl - z @ t @ z.T)  # (a singular U11 makes it inf or NaN)
         usable = math.isfinite(mismatch) and not (info or info_q)
-        return cls(x, a_cl, z, t, w[:n], mismatch if usable else math.inf, False)
+        return cls(x, a_cl, z, t, _block_eigenvalues(s11), mismatch if usable else math.inf,
+                   False)
 
 
 def _residual(a, b, q, r, norms, x) -> tuple[np.ndarray, np.ndarray]:
@@ -214,10 +225,9 @@ class _Check:
         return 0.5 * (x + x.T)
 
     def poles(self) -> np.ndarray:
-        """The closed-loop eigenvalues: the basis' where they are this closed loop's own,
-        else computed (the Hamiltonian's, python-control's ``E``, are about 4e-8 off at
-        40 states, where ``eig(A - B K)`` is within 1e-14 of a 30-digit reference)."""
-        basis = self.basis
-        if basis.own and self.x is basis.x0:
-            return basis.poles
+        """The closed-loop eigenvalues: the basis' where it is this candidate's (its own
+        Schur form's, or the blocks of SLICOT's ``S11``, in double precision: within
+        3e-13 of ``eig(A - B K)`` at 40-200 states), else computed."""
+        if self.x is self.basis.x0:
+            return self.basis.poles
         return np.linalg.eigvals(self.a_cl)
