@@ -44,4 +44,10 @@ def main() -> int:
     """
     from acld.cli.main import main as run
 
-    return run()
+    code = run()
+    # CPython (3.8 on) remembers a KeyboardInterrupt that ended a string exec (e.g. a
+    # dataclass's generated methods, while a module imports), even one the command then
+    # caught and reported, and under `python -m` ends the process by SIGINT (-2) instead
+    # of with the command's code. A string exec that ends normally clears that memory.
+    exec("")  # noqa: S102
+    return code

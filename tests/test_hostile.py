@@ -55,7 +55,8 @@ def _catches_sigterm(pid: int) -> bool:
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="needs Linux /proc")
 @pytest.mark.parametrize("signum, code, line", [
     (signal.SIGTERM, 143, "acld: terminated"), (signal.SIGINT, 130, "acld: interrupted")])
-@pytest.mark.parametrize("delay_s", [0.0, 0.5])
+@pytest.mark.parametrize("delay_s", [0.0, 0.5] + [pytest.param(d, marks=pytest.mark.slow)
+                                                  for d in (0.01, 0.1, 1.0)])
 def test_a_signal_while_starting_is_one_line(signum, code, line, delay_s):
     # From the moment acld's entry module runs (its handler shows in /proc): 0 s, the
     # command line is still importing (measured 0.1-0.3 s); 0.5 s, it runs or imports its

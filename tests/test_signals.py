@@ -212,3 +212,29 @@ def test_a_redelivery_due_when_the_command_ends_prints_no_second_line():
     assert done.stderr.count("acld: terminated") == 1, done.stderr
     assert done.returncode == 143
     assert done.stdout == "done\n"
+
+
+def test_a_caught_interrupt_inside_a_string_exec_keeps_the_exit_code(tmp_path):
+    # CPython remembers a KeyboardInterrupt that ended a string exec even when the code
+    # around it catches it, and `python -m` then dies of SIGINT (-2) instead of exiting
+    # with the command's code: Ctrl-C landing in a dataclass's generated methods while
+    # `python -m acld tune` imported (test_hostile's 0.5 s case, 4 runs in 6 under load).
+    # A command that meets exactly that, run through acld's entry as `python -m` runs it:
+    (tmp_path / "interrupted_command.py").write_text("""
+import importlib
+import sys
+import acld._entry
+
+def command():
+    try:
+        exec("raise KeyboardInterrupt")
+    except KeyboardInterrupt:
+        print("acld: interrupted", file=sys.stderr)
+        return 130
+
+importlib.import_module("acld.cli.main").main = command
+sys.exit(acld._entry.main())
+""")
+    done = subprocess.run([sys.executable, "-m", "interrupted_command"], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=60, check=False)
+    assert done.returncode == 130 and done.stderr == "acld: interrupted\n"
