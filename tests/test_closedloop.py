@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 import acld
-from acld.control.closedloop import (check_output_feedback, check_state_feedback, feedback_matrix,
-                             pole_pairs)
+from acld.control.closedloop import (MARGINAL_TOLERANCE, check_output_feedback,
+                                     check_state_feedback, feedback_matrix, pole_pairs)
 from acld.control.lqr import design_lqr
 from acld.control.lqg import design_lqg
 from acld.io.controller import load_controller, save_controller
@@ -146,7 +146,11 @@ def test_spillover_destabilising_design_is_reported(tmp_path):
     # fast estimator: its eigenvalues, taken here from the GHM matrices directly.
     robust = design_lqg(red.reduced, np.ones(4), 1e-4, sensor="tip_displacement")
     lam = np.linalg.eigvals(ghm_output_feedback_matrix(red.full, robust))
-    assert lam.real.max() < 0
+    # (Its highest truncated mode, 3.0e6 rad/s, is undamped to rounding: real part
+    # -1.2e-10 or 0.0 by the BLAS threads and the Riccati solver, against eps ||M|| = 0.3
+    # 1/s; as in check_output_feedback, a pole within the marginal band is undamped.)
+    assert np.all(lam.real <= MARGINAL_TOLERANCE * np.abs(lam))
+    assert check_output_feedback(red, robust).stable
 
 
 def test_pole_pairs():
