@@ -18,8 +18,9 @@ def _early(signum, frame):  # one write, then _exit
     # After a command stopped by a signal has printed its line (acld.cli.signals), a late
     # signal (another one sent to the group, a redelivery) only ends the process, with
     # the signal's code: one line in all.
-    done = sys.modules.get("acld.cli.signals")
-    if done is None or not done.Signals.stopped:
+    # (That module may be half imported, the signal arriving while it loads.)
+    signals = getattr(sys.modules.get("acld.cli.signals"), "Signals", None)
+    if not getattr(signals, "stopped", False):
         os.write(2, b"acld: interrupted\n" if signum == signal.SIGINT else
                  b"acld: terminated\n")
     else:  # (a Python handler, run between bytecodes: the command's output is kept)

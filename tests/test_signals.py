@@ -238,3 +238,20 @@ sys.exit(acld._entry.main())
     done = subprocess.run([sys.executable, "-m", "interrupted_command"], cwd=tmp_path,
                           capture_output=True, text=True, timeout=60, check=False)
     assert done.returncode == 130 and done.stderr == "acld: interrupted\n"
+
+
+def test_a_signal_while_the_signals_module_imports_is_one_line():
+    # The entry module's handler reads acld.cli.signals; a signal landing while that
+    # module is being imported found it half initialised (no Signals yet) and printed an
+    # AttributeError traceback (seen at 0.08-0.1 s after start, under load). The module
+    # object in that state, then the signal:
+    script = """
+import os, signal, sys, time, types
+import acld._entry
+sys.modules["acld.cli.signals"] = types.ModuleType("acld.cli.signals")  # half imported
+os.kill(os.getpid(), signal.SIGTERM)
+time.sleep(5)
+"""
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          timeout=60, check=False)
+    assert done.returncode == 143 and done.stderr == "acld: terminated\n", done.stderr
