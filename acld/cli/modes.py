@@ -90,13 +90,15 @@ def _modes(args, model) -> tuple:
     """The modes of the full or the condensed model, its state count, what it is (for
     the text) and the condensation's figures (empty for the full model)."""
     from acld import full_modes
+    from acld.model.viscoelastic import full_model_name
     from acld.reduce.condense import condense_dissipation_coordinates
 
     reference = full_modes(model, args.modes, keep_internal=args.keep_internal_modes)
     if args.model != "condensed":
-        return (reference.first(args.modes), 2 * model.n_total,
-                f"full GHM model, {model.n_physical} physical DOFs + "
-                f"{model.n_dissipation} dissipation coordinates", {})
+        # First-order internal coordinates (ADF) have no velocity state.
+        return (reference.first(args.modes), 2 * model.n_total - model.first_order.size,
+                f"{full_model_name(model.structure.viscoelastic)}, {model.n_physical} "
+                f"physical DOFs + {model.n_dissipation} dissipation coordinates", {})
     condensed = condense_dissipation_coordinates(model, n_modes=args.modes, tol=args.tol,
                                                  max_iterations=args.max_iterations,
                                                  reference=reference)

@@ -1,4 +1,6 @@
-"""Measured complex modulus tables (CSV) and the GHM terms fitted to them on load.
+"""Measured complex modulus tables (CSV): the one reader of ``acld fit-ghm``, of
+``[patches.viscoelastic] data`` files (fitted on load by :mod:`acld.io.fit_cache`) and of
+:func:`acld.study.ghm_fit.read_modulus_csv`.
 
 A table has a ``frequency_hz`` column, an optional ``temperature_c`` column (data measured
 at several temperatures, fitted as a master curve by :mod:`acld.study.master_curve`), and
@@ -9,13 +11,9 @@ one modulus description:
   ``loss_factor``, converted to shear with the layer's (real, frequency-independent)
   ``poisson_ratio``: ``G* = E* / (2 (1 + nu))`` (the loss factor is unchanged).
 
-Fits made on load (``[patches.viscoelastic] data``) are cached as small JSON files in the
-user's cache folder (:func:`cache_dir`): ``$ACLD_CACHE_DIR``, else
-``$XDG_CACHE_HOME/acld/ghm-fits``, else ``~/.cache/acld/ghm-fits``. Not next to the data:
-measured data often lives in read-only or version-controlled folders, which a cache would
-clutter, and the key (the data's SHA-256, the fit's options and the fitting code's own
-hash) does not depend on where the file is. A cache that cannot be read or written is
-skipped: the fit is made again, never an error.
+The file is untrusted: the shared checks of :mod:`acld.io.reading` (a regular file, its
+size before reading), then every header, value and order; errors are one line naming the
+file, the line and the column.
 """
 
 from __future__ import annotations
@@ -23,29 +21,48 @@ from __future__ import annotations
 import csv
 import hashlib
 import io
-import json
 import math
-import os
-import stat
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from acld.errors import ConfigError
+from acld.io.reading import decode_text, read_bytes
 
+#: Largest CSV file read (bytes): measured modulus tables are a few kB.
 MAX_CSV_BYTES = 8 * 1024 * 1024
-#: Largest cache entry read (bytes): an entry is a few hundred bytes.
-MAX_CACHE_BYTES = 1 << 16
-CACHE_FORMAT = 1
 FREQUENCY = "frequency_hz"
 TEMPERATURE = "temperature_c"
 LOSS_FACTOR = "loss_factor"
 #: (storage column, loss modulus column) of each description.
 SHEAR = ("storage_modulus_pa", "loss_modulus_pa")
 EXTENSION = ("youngs_storage_modulus_pa", "youngs_loss_modulus_pa")
-#: Fits computed in this process (a cache hit does not count): evidence for the tests.
-fits_computed = 0
+
+
+@dataclass(frozen=True)
+class ModulusData:
+    """Measured complex shear modulus ``G* = G' + i G''`` at increasing frequencies (one
+    temperature): what :func:`acld.study.ghm_fit.fit_ghm` fits.
+
+    Parameters
+    ----------
+    frequency_hz : numpy.ndarray
+        Frequencies (Hz), positive and strictly increasing.
+    storage_pa : numpy.ndarray
+        Storage modulus ``G'`` (Pa), positive.
+    loss_pa : numpy.ndarray
+        Loss modulus ``G''`` (Pa), positive.
+    """
+
+    frequency_hz: np.ndarray
+    storage_pa: np.ndarray
+    loss_pa: np.ndarray
+
+    @property
+    def loss_factor(self) -> np.ndarray:
+        """Loss factor ``G'' / G'`` (-)."""
+        return self.loss_pa / self.storage_pa
 
 
 @dataclass(frozen=True)
@@ -90,31 +107,6 @@ class ModulusTable:
             return self.frequency_hz, self.storage_pa, self.loss_pa
         rows = self.temperature_c == temperature_c
         return self.frequency_hz[rows], self.storage_pa[rows], self.loss_pa[rows]
-
-
-def _read_bytes(path: Path, limit: int) -> bytes:
-    name = str(path)
-    try:
-        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)  # a FIFO does not block
-    except FileNotFoundError:
-        raise ConfigError(name, "file not found") from None
-    except OSError as exc:
-        raise ConfigError(name, f"cannot be read ({exc.strerror})") from None
-    try:
-        info = os.fstat(fd)
-        if not stat.S_ISREG(info.st_mode):
-            raise ConfigError(name, "is not a regular file")
-        if info.st_size > limit:
-            raise ConfigError(name, f"is too large ({info.st_size} bytes; at most {limit})")
-        with os.fdopen(fd, "rb", closefd=False) as f:
-            raw = f.read(limit + 1)
-    except OSError as exc:
-        raise ConfigError(name, f"cannot be read ({exc.strerror or exc})") from None
-    finally:
-        os.close(fd)
-    if len(raw) > limit:
-        raise ConfigError(name, f"is too large (more than {limit} bytes)")
-    return raw
 
 
 def _value(name: str, line: int, column: str, text: str, positive: bool = True) -> float:
@@ -165,7 +157,7 @@ def _columns(name: str, line: int, header: list[str], poisson_ratio) -> tuple:
         if poisson_ratio is None:
             raise ConfigError(name, f"line {line}: extension data ({storage!r}) needs the "
                                     f"layer's poisson_ratio to convert E to G")
-        factor = 1.0 / (2.0 * (1.0 + poisson_ratio))  # G = E / (2 (1 + nu))
+        factor = shear_factor(poisson_ratio)
     wanted = (FREQUENCY, storage, losses[0]) + ((TEMPERATURE,) if TEMPERATURE in header
                                                 else ())
     return wanted, losses[0] == LOSS_FACTOR, factor
@@ -196,11 +188,10 @@ def read_modulus_table(path: str | Path, poisson_ratio: float | None = None
     """
     path = Path(path)
     name = str(path)
-    raw = _read_bytes(path, MAX_CSV_BYTES)
-    try:
-        text = raw.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        raise ConfigError(name, f"is not UTF-8 text (byte {exc.start})") from None
+    # An empty file is refused below with the CSV's own rule (also for comments only).
+    raw = read_bytes(path, MAX_CSV_BYTES, ConfigError, "a modulus table (CSV)",
+                     allow_empty=True)
+    text = decode_text(raw, path, ConfigError, "utf-8-sig")  # a spreadsheet's BOM is fine
     try:
         rows = [(line, row) for line, row in enumerate(csv.reader(io.StringIO(text)), start=1)
                 if any(c.strip() for c in row) and not row[0].lstrip().startswith("#")]
@@ -220,10 +211,75 @@ def read_modulus_table(path: str | Path, poisson_ratio: float | None = None
         for j, (column, k) in enumerate(zip(wanted, index)):
             values[i, j] = _value(name, line, column, row[k], positive=column != TEMPERATURE)
     _check_order(name, [line for line, _ in rows[1:]], values)
-    loss = values[:, 2] * (values[:, 1] if loss_factor else 1.0) * factor
+    storage, loss = shear_moduli(values[:, 1], values[:, 2], loss_factor, factor)
     return ModulusTable(name, hashlib.sha256(raw).hexdigest(), values[:, 0].copy(),
-                        values[:, 1] * factor, loss,
-                        values[:, 3].copy() if len(wanted) == 4 else None)
+                        storage, loss, values[:, 3].copy() if len(wanted) == 4 else None)
+
+
+def shear_factor(poisson_ratio: float) -> float:
+    """``G / E = 1 / (2 (1 + nu))`` of an isotropic layer (-).
+
+    Parameters
+    ----------
+    poisson_ratio : float
+        ``nu`` (-), real and frequency-independent.
+    """
+    return 1.0 / (2.0 * (1.0 + poisson_ratio))
+
+
+def shear_moduli(storage, loss, loss_is_factor: bool, factor: float = 1.0) -> tuple:
+    """Shear storage and loss moduli (Pa) from a table's columns.
+
+    Parameters
+    ----------
+    storage : numpy.ndarray
+        Storage modulus, shear or Young's (Pa).
+    loss : numpy.ndarray
+        Loss modulus (Pa) or, with ``loss_is_factor``, loss factor (-).
+    loss_is_factor : bool
+        Whether ``loss`` is the loss factor.
+    factor : float
+        To shear: 1 for shear data, :func:`shear_factor` for extension data (the loss
+        factor is the same in shear and extension).
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``(storage_pa, loss_pa)``.
+    """
+    storage = np.asarray(storage, dtype=float)
+    loss = np.asarray(loss, dtype=float) * (storage if loss_is_factor else 1.0) * factor
+    return storage * factor, loss
+
+
+def read_modulus_csv(path: str | Path, poisson_ratio: float | None = None) -> ModulusData:
+    """Read a modulus table measured at one temperature, as the data a GHM fit takes.
+
+    The file is read by :func:`read_modulus_table` (same columns, checks and messages).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The CSV file.
+    poisson_ratio : float or None
+        Needed for extension data (-).
+
+    Returns
+    -------
+    ModulusData
+
+    Raises
+    ------
+    ConfigError
+        As :func:`read_modulus_table`, and for a table at several temperatures (a master
+        curve: :func:`acld.study.master_curve.fit_master_curve` fits it).
+    """
+    table = read_modulus_table(path, poisson_ratio)
+    if len(table.temperatures) > 1:
+        raise ConfigError(table.path, f"has {len(table.temperatures)} temperatures (a "
+                                      f"master curve: acld.study.master_curve."
+                                      f"fit_master_curve fits it)")
+    return ModulusData(*table.isotherm())
 
 
 def _check_order(name: str, lines: list[int], values: np.ndarray) -> None:
@@ -243,154 +299,3 @@ def _check_order(name: str, lines: list[int], values: np.ndarray) -> None:
         t = min(counts, key=counts.get)
         raise ConfigError(name, f"{TEMPERATURE} {t:g}: {counts[t]} points; an isotherm of a "
                                 f"master curve needs at least 3 to be shifted")
-
-
-# --------------------------------------------------------------------------- the cache
-
-
-def cache_dir() -> Path:
-    """The folder of cached fits (module docstring)."""
-    if os.environ.get("ACLD_CACHE_DIR"):
-        return Path(os.environ["ACLD_CACHE_DIR"])
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "acld" / "ghm-fits"
-
-
-def _fitter_hash() -> str:
-    # A change of the fitting code (a better optimiser) makes earlier entries stale.
-    from acld.study import ghm_fit, master_curve
-
-    digest = hashlib.sha256()
-    for module in (ghm_fit, master_curve):
-        digest.update(Path(module.__file__).read_bytes())
-    return digest.hexdigest()
-
-
-def cache_key(table: ModulusTable, options: dict) -> str:
-    """The cache key of a fit: the data's hash, the fit's options, the fitting code.
-
-    Parameters
-    ----------
-    table : ModulusTable
-    options : dict
-        The fit's options (terms, Poisson's ratio, ...), JSON-serialisable.
-    """
-    text = json.dumps({"format": CACHE_FORMAT, "data": table.sha256, "options": options,
-                       "fitter": _fitter_hash()}, sort_keys=True)
-    return hashlib.sha256(text.encode("utf-8")).hexdigest()
-
-
-def _cache_read(path: Path) -> dict | None:
-    try:
-        if not path.is_file() or path.stat().st_size > MAX_CACHE_BYTES:
-            return None
-        entry = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return None
-    if not (isinstance(entry, dict) and entry.get("format") == CACHE_FORMAT):
-        return None
-    layer = entry.get("layer")
-    # A damaged entry is refitted rather than reported as a value the user never wrote;
-    # the values are checked again by the configuration's schema.
-    ok = (isinstance(layer, dict) and _positive(layer.get("g_inf"))
-          and isinstance(layer.get("ghm"), list) and layer["ghm"]
-          and all(isinstance(t, dict) and set(t) == {"alpha", "zeta", "omega"}
-                  and all(map(_positive, t.values())) for t in layer["ghm"])
-          and isinstance(layer.get("fit"), dict))
-    return layer if ok else None
-
-
-def _positive(value) -> bool:
-    return (isinstance(value, (int, float)) and not isinstance(value, bool)
-            and math.isfinite(value) and value > 0)
-
-
-def _cache_write(path: Path, layer: dict) -> None:
-    from acld.errors import OutputError
-    from acld.io.files import write_text_atomic
-
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        write_text_atomic(path, json.dumps({"format": CACHE_FORMAT, "layer": layer},
-                                           sort_keys=True), "cache")
-    except (OSError, OutputError):
-        pass  # an unwritable cache only costs the fit again next time
-
-
-# --------------------------------------------------------------------------- fit on load
-
-
-def fitted_layer_keys(path: str | Path, terms, poisson_ratio: float | None,
-                      reference_temperature: float | None = None,
-                      memo: dict | None = None, shift_model: str = "wlf") -> dict:
-    """The ``g_inf``, ``ghm`` and ``fit`` keys of a viscoelastic layer fitted to a data
-    file (and ``temperature_shift`` where the data has several temperatures), from the
-    cache where it holds this fit.
-
-    Parameters
-    ----------
-    path : str or pathlib.Path
-        The modulus table.
-    terms : int or "auto"
-        GHM terms (:func:`acld.study.ghm_fit.fit_ghm`).
-    poisson_ratio : float or None
-        For extension data.
-    reference_temperature : float or None
-        Of a master curve (degC; default: the middle measured temperature).
-    shift_model : {"wlf", "arrhenius"}
-        Of a master curve.
-    memo : dict or None
-        Fits already made for this load (two patches of one data file fit once, also
-        where the cache cannot be written).
-
-    Returns
-    -------
-    dict
-        Plain TOML-like values.
-    """
-    global fits_computed
-    table = read_modulus_table(path, poisson_ratio)
-    if len(table.temperatures) == 1 and reference_temperature not in (None,
-                                                                      table.temperatures[0]):
-        # The terms describe the data's temperature: that is the shift's reference.
-        raise ConfigError("reference_temperature", f"must be the temperature the data was "
-                                                   f"measured at ({table.temperatures[0]:g} "
-                                                   f"degC; got {reference_temperature:g})")
-    options = {"terms": terms, "poisson_ratio": poisson_ratio,
-               "reference_temperature": reference_temperature, "shift_model": shift_model}
-    key = cache_key(table, options)
-    memo = {} if memo is None else memo
-    if key in memo:
-        return memo[key]
-    entry = cache_dir() / f"{key}.json"
-    layer = _cache_read(entry)
-    if layer is None:
-        layer = _fit_table(table, terms, reference_temperature, shift_model)
-        fits_computed += 1
-        _cache_write(entry, layer)
-    memo[key] = layer
-    return layer
-
-
-def _fit_table(table: ModulusTable, terms, reference_temperature, shift_model) -> dict:
-    from acld.study.ghm_fit import fit_ghm
-    from acld.study.master_curve import fit_master_curve
-
-    layer = {}
-    if len(table.temperatures) > 1:
-        master = fit_master_curve(table, terms=terms,
-                                  reference_temperature=reference_temperature,
-                                  model=shift_model)
-        fit = master.fit
-        layer["temperature_shift"] = master.shift_table()
-    else:
-        fit = fit_ghm(*table.isotherm(), terms=terms)
-    layer["g_inf"] = fit.g_inf
-    layer["ghm"] = [{"alpha": t.alpha, "zeta": t.zeta, "omega": t.omega} for t in fit.terms]
-    layer["fit"] = {"data": table.path, "sha256": table.sha256, "n_terms": fit.n_terms,
-                    "n_points": int(table.frequency_hz.size),
-                    "max_modulus_error": fit.max_modulus_error,
-                    "rms_modulus_error": fit.rms_modulus_error,
-                    "max_loss_factor_error": fit.max_loss_factor_error,
-                    "rms_loss_factor_error": fit.rms_loss_factor_error}
-    return layer

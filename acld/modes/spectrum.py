@@ -62,8 +62,8 @@ import scipy.sparse as sps
 from acld.checks import integer, one_of
 from acld.errors import ModelError, NumericalError
 from acld.model.supports import constrained_pencil
-from acld.modes.modal import (REAL_TOLERANCE, ModalResult, oscillatory_indices, real_indices,
-                    state_matrix)
+from acld.modes.modal import (ModalResult, first_order_route, oscillatory_indices,
+                              real_indices, state_matrix)
 from acld.modes.shiftinvert import (UNIQUE_TOLERANCE, refine_eigenvalues,  # noqa: F401
                                     sparse_pairs)
 from acld.modes.verify import (check_count, check_damping, check_residuals, count_below,
@@ -193,7 +193,8 @@ def _jacobi_scale(stiffness) -> np.ndarray:
 def lowest_modes(mass, damping, stiffness, n_physical: int, n_modes: int | None = None,
                  method: str = "auto", keep_internal: bool = False,
                  static_stiffness=None, creep_shifts=(), element_stiffness=None,
-                 estimates=None, rounding: float = 0.0, rigid=None) -> ModeSet:
+                 estimates=None, rounding: float = 0.0, rigid=None,
+                 first_order=None) -> ModeSet:
     """The lowest modes of a GHM model, verified (see the module docstring).
 
     Parameters
@@ -230,6 +231,11 @@ def lowest_modes(mass, damping, stiffness, n_physical: int, n_modes: int | None 
     rigid : numpy.ndarray, shape (n, r), optional
         Mass-orthonormal rigid-body vectors (``K r = D r = 0``), kept out of the modes
         (:mod:`acld.model.supports`).
+    first_order : array_like of int, optional
+        Coordinates without mass (a first-order viscoelastic model's,
+        ``GHMModel.first_order``): the dense route solves the state of
+        :func:`acld.modes.modal.state_matrix`, which has no infinite eigenvalues; the
+        sparse route refuses them.
 
     Returns
     -------
@@ -252,6 +258,7 @@ def lowest_modes(mass, damping, stiffness, n_physical: int, n_modes: int | None 
     if method == "sparse" and n_modes is None:
         raise ModelError("modes: the sparse route needs the number of modes")
     m, d, k = (sps.csr_matrix(a, dtype=float) for a in (mass, damping, stiffness))
+    first_order = first_order_route(first_order, method, rigid, DENSE_STATE_LIMIT)
     _check_memory(estimate_memory_bytes(m, d, k, method), f"a {method} modal analysis of "
                                                            f"{2 * n} states")
     scale = _jacobi_scale(k)
@@ -264,7 +271,7 @@ def lowest_modes(mass, damping, stiffness, n_physical: int, n_modes: int | None 
     if method == "dense":  # small: dense arrays are faster than sparse bookkeeping
         ms, ds, ks = (scale[:, None] * a.toarray() * scale[None, :] for a in (m, d, k))
         basis, (ms, ds, ks) = constrained_pencil(constraint, ms, ds, ks)
-        lam, phi = _dense_pairs(ms, ds, ks)
+        lam, phi = _dense_pairs(ms, ds, ks, first_order)
         phi = (phi if basis is None else basis @ phi) * scale[:, None]
         lam = refine_eigenvalues(lam, phi, m, d, ops.form)
         return verify_pairs(lam, phi, m, d, k, n_physical, n_modes, keep_internal, static,
@@ -371,14 +378,14 @@ def _verify_count(modes: ModeSet, n_modes, mass, high, static, guesses, n_rigid)
                                count_below(static, mass, omega) - n_rigid))
 
 
-def _dense_pairs(m, d, k) -> tuple[np.ndarray, np.ndarray]:
-    n = m.shape[0]
-    a = state_matrix(m, d, k)
+def _dense_pairs(m, d, k, first_order) -> tuple[np.ndarray, np.ndarray]:
+    n_s = m.shape[0] - first_order.size
+    a = state_matrix(m, d, k, first_order=first_order)
     if not np.all(np.isfinite(a)):
         raise NumericalError("model: the state matrix is not finite (overflow: check the "
                              "configuration's magnitudes)")
     lam, vectors = sla.eig(a, overwrite_a=True, check_finite=False)
-    return lam, vectors[n:]  # Y = [X'; X]: the displacement half is phi
+    return lam, vectors[n_s:]  # Y = [X_s'; X]: the displacement part is phi
 
 
 def _normalise(lam, phi, m, d) -> np.ndarray:

@@ -45,7 +45,8 @@ def check_dense_size(n_coordinates: int, purpose: str = "") -> None:
 
 
 def second_order_state_space(mass, damping, stiffness, forces: np.ndarray, output_dof: int,
-                             input_names: tuple, outputs=None) -> StateSpaceModel:
+                             input_names: tuple, outputs=None,
+                             first_order=None) -> StateSpaceModel:
     """State space of ``M X'' + D X' + K X = F u`` with tip outputs.
 
     Parameters
@@ -58,6 +59,9 @@ def second_order_state_space(mass, damping, stiffness, forces: np.ndarray, outpu
     input_names : tuple of str
     outputs : acld.reduce.outputs.OutputSet, optional
         Outputs instead of the tip displacement and velocity at ``output_dof``.
+    first_order : array_like of int, optional
+        Coordinates without mass: the state is ``[X_s'; X]``
+        (:func:`acld.modes.modal.state_matrix`); no output may read their velocity.
 
     Returns
     -------
@@ -65,15 +69,27 @@ def second_order_state_space(mass, damping, stiffness, forces: np.ndarray, outpu
     """
     check_dense_size(mass.shape[0])
     n = mass.shape[0]
-    a, b = state_matrix(mass, damping, stiffness, forces)
+    a, b = state_matrix(mass, damping, stiffness, forces, first_order=first_order)
     if outputs is not None:
-        return StateSpaceModel(a, b, outputs.state_matrix(n),
-                               np.zeros((len(outputs.outputs), forces.shape[1])), input_names,
-                               outputs.names, outputs.units)
+        c = _without_first_order_velocities(outputs.state_matrix(n), n, first_order)
+        return StateSpaceModel(a, b, c, np.zeros((len(outputs.outputs), forces.shape[1])),
+                               input_names, outputs.names, outputs.units)
     c = np.zeros((2, 2 * n))
     c[0, n + output_dof] = 1.0
     c[1, output_dof] = 1.0
+    c = _without_first_order_velocities(c, n, first_order)
     return StateSpaceModel(a, b, c, np.zeros((2, forces.shape[1])), input_names)
+
+
+def _without_first_order_velocities(c: np.ndarray, n: int, first_order) -> np.ndarray:
+    """Output rows on ``[X'; X]`` moved onto ``[X_s'; X]`` (first-order coordinates have
+    no velocity state, :func:`acld.modes.modal.state_matrix`)."""
+    if first_order is None or not len(first_order):
+        return c
+    if np.any(c[:, first_order]):
+        raise ModelError("model: an output reads the velocity of a first-order coordinate")
+    keep = np.setdiff1d(np.arange(n), first_order)
+    return np.hstack([c[:, keep], c[:, n:]])
 
 
 def _forces(piezo_force: np.ndarray, n: int, disturbance_dof: int) -> np.ndarray:
@@ -141,7 +157,11 @@ def _tip_state_space(model, tip_dof: int, n_physical: int, disturbance_dof, stru
     rigid = getattr(model, "rigid_vectors", None)
     if rigid is None or rigid.shape[1] == 0:
         return second_order_state_space(model.mass, model.damping, model.stiffness, forces,
-                                        tip_dof, names, chosen)
+                                        tip_dof, names, chosen,
+                                        getattr(model, "first_order", None))
+    if getattr(model, "first_order", np.zeros(0)).size:
+        raise ModelError("model: a state space of first-order internal coordinates (e.g. "
+                         "ADF) with rigid-body modes is not handled yet")
     # Rigid-body modes: the flexible coordinates X = T q (T^T M R = 0, so T^T projects
     # the equations exactly); the outputs are the flexible part of the motion. The piezo
     # forces are self-equilibrated (R^T F_c = 0): the rigid motion is out of their reach.
