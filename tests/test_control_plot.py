@@ -101,11 +101,13 @@ def test_responses_match_python_control_interconnect(tmp_path, capsys):
                                  X0=np.concatenate([static, np.zeros(ctrl.a.shape[0])]))
     for ours, ref in ((got["load_closed"], load), (got["release_closed"], release)):
         # python-control steps the unbalanced loop (condition number of A about 1e21: m,
-        # m/s and GHM coordinates); its exponential is good to a few 1e-7 of the peak here.
+        # m/s and GHM coordinates); its exponential is good to 1e-7..2.2e-6 of the peak
+        # here, by the controller's last bits (SciPy's or SLICOT's Riccati solution, equal
+        # to 4e-13): hence 1e-5; the balanced exponential below checks ours to 1e-10.
         peak = np.abs(ref.outputs[0]).max()
-        assert np.abs(ours.tip_displacement_m - ref.outputs[0]).max() < 1e-6 * peak
+        assert np.abs(ours.tip_displacement_m - ref.outputs[0]).max() < 1e-5 * peak
         vpeak = np.abs(ref.outputs[1:]).max()
-        assert np.abs(ours.voltages_v.T - ref.outputs[1:]).max() < 1e-6 * vpeak
+        assert np.abs(ours.voltages_v.T - ref.outputs[1:]).max() < 1e-5 * vpeak
     # Tighter: python-control's loop matrices, balanced, one exponential from 0 to T (no
     # stepping): the step response y(T) = C x(T) + D f, x(T) = int_0^T e^{A s} ds b f.
     from scipy.linalg import expm, matrix_balance
