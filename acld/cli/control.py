@@ -41,7 +41,7 @@ def law_arguments(p, sensor_choices=None) -> None:
     from acld.control.lqr import METHODS
     from acld.control.verify import VEM_SCALES
 
-    model_arguments(p)
+    model_arguments(p, temperature_range=True)
     modes_argument(p, "retained (regulated) modes")
     if sensor_choices:
         p.add_argument("--sensor", choices=sensor_choices, required=True,
@@ -186,10 +186,11 @@ def run_law(args, law_name: str) -> int:
     """
     from acld.control.laws import save_controller
 
-    output, n_modes, options, scales = _checked(args)
+    output, n_modes, options, scales, span = _checked(args)
     name, config = load_beam(args)
+    _check_temperatures(config, span)
     red, ctrl = _design(args, law_name, config, n_modes, options)
-    verification = _verify(args, red, ctrl, config, scales)
+    verification = _verify(args, red, ctrl, config, scales, span)
     # The figures are built before anything is written, and written only with the
     # controller: a refused controller writes no figure.
     figures, peaks = (_figures(args, red, ctrl, name, law_name) if args.plot is not None
@@ -212,8 +213,9 @@ def run_law(args, law_name: str) -> int:
 
 
 def _checked(args) -> tuple:
-    """The output path, ``--modes``, the laws' settings, the VEM scales and the figure
-    folder, checked before any work."""
+    """The output path, ``--modes``, the laws' settings, the VEM scales, the temperature
+    range (``--temperature A:B``; a single ``--temperature`` is left for the beam) and
+    the figure folder, checked before any work."""
     from acld.checks import integer
     from acld.io.files import check_output_path
 
@@ -221,11 +223,52 @@ def _checked(args) -> tuple:
     n_modes = integer("--modes", args.modes, minimum=1)
     options = _options(args)
     scales = _vem_scales(args.vem_scale)
+    span = _temperature_span(args)
     if args.plot is not None:
         from acld.io.loop_figures import check_figure_folder
 
         check_figure_folder(args.plot)
-    return output, n_modes, options, scales
+    return output, n_modes, options, scales, span
+
+
+def _temperature_span(args):
+    """``--temperature``: ``A:B`` is returned as ``(A, B)`` (degC, ``A < B``) and the beam
+    built at its own temperature; a single value stays in ``args`` as a number."""
+    from acld.checks import number
+    from acld.errors import ConfigError, ModelError
+
+    text = args.temperature
+    if text is None:
+        return None
+    parts = str(text).split(":")
+    rule = "must be T or A:B (degC, A < B)"
+    try:
+        values = [number("--temperature", float(v), minimum=-273.15) for v in parts]
+    except (ValueError, ModelError):
+        raise ConfigError("--temperature", f"{rule}, above -273.15, got {text!r}") from None
+    if len(values) == 1:
+        args.temperature = values[0]
+        return None
+    if len(values) != 2 or not values[0] < values[1]:
+        raise ConfigError("--temperature", f"{rule}, got {text!r}")
+    args.temperature = None
+    return tuple(values)
+
+
+def _check_temperatures(config, span) -> None:
+    """Every layer has a temperature model that describes the whole range (before any
+    work; the models depend on the range's ends monotonically, so the ends suffice)."""
+    from acld.control.verify import config_at_temperature
+    from acld.errors import ConfigError
+
+    if span is None:
+        return
+    for t in span:
+        try:
+            config_at_temperature(config, t)
+        except ConfigError as exc:
+            key = "" if exc.key == "--temperature" else f"{exc.key} "
+            raise ConfigError("--temperature", f"{key}{exc.rule}") from None
 
 
 def _design(args, law_name, config, n_modes, options) -> tuple:
@@ -256,13 +299,14 @@ def _design(args, law_name, config, n_modes, options) -> tuple:
     return red, design(law_name, red, sensors, options)
 
 
-def _verify(args, red, ctrl, config, scales):
+def _verify(args, red, ctrl, config, scales, span):
     """The loops on the full models; an unstable one refused (or, with
     ``--allow-unstable``, a warning)."""
     from acld.control.verify import verify_controller
     from acld.errors import AcldError
 
-    verification = verify_controller(red, ctrl, config, scales, backend=args.backend)
+    verification = verify_controller(red, ctrl, config, scales, backend=args.backend,
+                                     temperature_range=span)
     refusal = verification.refusal()
     if refusal and not args.allow_unstable:
         raise AcldError(refusal)
@@ -425,7 +469,7 @@ def _print_text(name, result, verification, ctrl, model, n_modes) -> None:
               f"(at {dm['frequency_rad_s']:.4g} rad/s)")
     print(verification.nominal.summary)
     for case in verification.robust:
-        print(f"  every g_inf x {case.vem_scale:g}: "
+        print(f"  {case.where.removeprefix('with ')}: "
               f"{'stable' if case.stable else 'UNSTABLE'}, largest real part "
               f"{case.check.max_real_part:.4g} 1/s")
     print(f"wrote {result['output']}")

@@ -68,7 +68,7 @@ class Parser(argparse.ArgumentParser):
         self.exit(EXIT_USAGE, f"acld: error: {message} (see `{self.prog} --help`)\n")
 
 
-def model_arguments(p) -> None:
+def model_arguments(p, temperature_range: bool = False) -> None:
     """``CONFIG``, ``--paper``, ``--materials``, ``--temperature`` and ``--backend``: the
     beam a command builds.
 
@@ -76,6 +76,9 @@ def model_arguments(p) -> None:
     ----------
     p : argparse.ArgumentParser
         The command's parser.
+    temperature_range : bool
+        ``--temperature`` also takes ``A:B`` (a range the command checks itself; the text
+        is kept for it to parse).
     """
     from acld.model.config import PAPER_CONFIGS
     from acld.model.kernels import BACKENDS
@@ -85,9 +88,12 @@ def model_arguments(p) -> None:
     p.add_argument("--materials", action="append", default=[], metavar="FILE",
                    help="a TOML file of named materials (material = \"NAME\" in a layer), "
                         "besides the shipped ones; may be repeated")
-    p.add_argument("--temperature", type=float, default=None,
+    p.add_argument("--temperature", type=str if temperature_range else float, default=None,
+                   metavar="T or A:B" if temperature_range else None,
                    help="temperature of the viscoelastic layers (degC; replaces the "
-                        "configuration's; default: each layer's reference temperature)")
+                        "configuration's; default: each layer's reference temperature)"
+                   + ("; A:B also closes the loop over that range (degC)"
+                      if temperature_range else ""))
     p.add_argument("--backend", choices=BACKENDS, default=None,
                    help="element kernels (default: c when built, else numpy)")
 

@@ -8,6 +8,10 @@
 - the full GHM models whose every viscoelastic modulus ``g_inf`` is scaled by each of
   ``vem_scales`` (default :data:`VEM_SCALES`, 0.5 and 2: about what a VEM's modulus does
   over 10 degC), built here from the configuration;
+- with ``temperature_range=(A, B)`` (degC), the full GHM models at
+  :data:`TEMPERATURE_POINTS` temperatures evenly spaced from A to B, every GHM ``omega_k``
+  divided by the layer's shift factor ``a_T`` (:mod:`acld.model.temperature`), plus the
+  two midpoints beside the worst of them (:func:`temperature_samples`);
 
 and computes the disk margins at the plant input on the full model
 (:func:`input_disk_margins`). :meth:`Verification.refusal` is the one line a command
@@ -30,6 +34,9 @@ from acld.errors import ModelError
 
 #: Default ``g_inf`` factors of the robustness check (``acld control --vem-scale``).
 VEM_SCALES = (0.5, 2.0)
+#: Temperatures of ``acld control --temperature A:B`` before the refinement (A and B
+#: included).
+TEMPERATURE_POINTS = 5
 #: Disk margins are evaluated up to this multiple of the highest retained ``|lambda|``.
 DISK_MARGIN_SPAN = 10.0
 #: Points of the log-spaced part of the disk-margin grid (before the clusters at poles).
@@ -59,29 +66,100 @@ def scaled_config(config, scale: float):
                                source=f"{config.source} (g_inf x {scale:g})")
 
 
+def config_at_temperature(config, temperature_c: float):
+    """``config`` with every viscoelastic layer at ``temperature_c`` (degC).
+
+    Each layer's reference GHM terms with every ``omega_k`` divided by its ``a_T``
+    (:func:`acld.model.temperature.shifted_terms`), whatever temperature ``config`` was
+    built at.
+
+    Parameters
+    ----------
+    config : acld.model.config.BeamConfig
+    temperature_c : float
+        Temperature (degC).
+
+    Returns
+    -------
+    acld.model.config.BeamConfig
+
+    Raises
+    ------
+    ConfigError
+        Naming ``patches[i].viscoelastic.temperature_shift`` where a layer has no
+        temperature model, or the temperature a layer's model cannot describe.
+    """
+    from acld.errors import ConfigError
+    from acld.model.config import GHM_OMEGA_RANGE_RAD_S
+    from acld.model.temperature import shifted_terms
+
+    patches = []
+    for i, patch in enumerate(config.patches):
+        vem = patch.viscoelastic
+        if vem.temperature_shift is None:
+            raise ConfigError(f"patches[{i}].viscoelastic.temperature_shift",
+                              f"missing: the layer has no temperature model, so its "
+                              f"modulus at {temperature_c:g} degC is unknown")
+        terms = shifted_terms(vem.reference_ghm, vem.temperature_shift, temperature_c,
+                              "--temperature", GHM_OMEGA_RANGE_RAD_S)
+        patches.append(dataclasses.replace(patch, viscoelastic=dataclasses.replace(
+            vem, ghm=terms, temperature=float(temperature_c))))
+    return dataclasses.replace(config, patches=tuple(patches), temperature=float(temperature_c),
+                               source=f"{config.source} (at {temperature_c:g} degC)")
+
+
+def temperature_samples(low: float, high: float, points: int = TEMPERATURE_POINTS):
+    """The temperatures (degC) a range is first checked at: ``points`` from ``low`` to
+    ``high``, evenly spaced.
+
+    Parameters
+    ----------
+    low, high : float
+        The range (degC), ``low < high``.
+    points : int
+        At least 2.
+
+    Returns
+    -------
+    numpy.ndarray
+    """
+    return np.linspace(float(low), float(high), max(int(points), 2))
+
+
 @dataclass(frozen=True)
 class RobustCase:
-    """The loop closed on the full model of one VEM-modulus scale.
+    """The loop closed on the full model of one VEM-modulus scale or one temperature.
 
     Attributes
     ----------
-    vem_scale : float
-        Factor on every ``g_inf``.
+    vem_scale : float or None
+        Factor on every ``g_inf``; ``None`` for a temperature case.
     check : FullLoopCheck
+    temperature : float or None
+        Temperature of every viscoelastic layer (degC); ``None`` for a scale case.
     """
 
-    vem_scale: float
+    vem_scale: float | None
     check: FullLoopCheck
+    temperature: float | None = None
 
     @property
     def stable(self) -> bool:
         return self.check.stable
 
+    @property
+    def where(self) -> str:
+        """How the model differs from the nominal one, for messages."""
+        if self.temperature is not None:
+            return f"at {self.temperature:g} degC"
+        return f"with every g_inf x {self.vem_scale:g}"
+
     def as_dict(self) -> dict:
-        """``vem_scale``, ``stable``, ``max_real_part`` (1/s), ``worst_pole`` and the
-        pole's frequency (Hz)."""
+        """``vem_scale``, ``temperature_c``, ``stable``, ``max_real_part`` (1/s),
+        ``worst_pole`` and the pole's frequency (Hz)."""
         re, im = self.check.worst_pole
-        return {"vem_scale": self.vem_scale, "stable": self.check.stable,
+        return {"vem_scale": self.vem_scale, "temperature_c": self.temperature,
+                "stable": self.check.stable,
                 "max_real_part": self.check.max_real_part, "worst_pole": [re, im],
                 "worst_pole_frequency_hz": float(np.hypot(re, im) / (2 * np.pi))}
 
@@ -299,8 +377,7 @@ class Verification:
     def refusal(self) -> str | None:
         """One line naming the first unstable loop, its largest real part and the frequency
         of that pole; ``None`` when every loop is stable."""
-        cases = [("", self.nominal)] + [(f" with every g_inf x {c.vem_scale:g}", c.check)
-                                        for c in self.robust]
+        cases = [("", self.nominal)] + [(f" {c.where}", c.check) for c in self.robust]
         for where, check in cases:
             if not check.stable:
                 re, im = check.worst_pole
@@ -311,12 +388,13 @@ class Verification:
         return None
 
     def robust_list(self) -> list:
-        """``robust`` of the commands' JSON: one entry per VEM scale."""
+        """``robust`` of the commands' JSON: one entry per VEM scale and temperature."""
         return [c.as_dict() for c in self.robust]
 
 
 def verify_controller(reduction, controller, config=None, vem_scales=VEM_SCALES,
-                      margins: bool = True, backend: str | None = None) -> Verification:
+                      margins: bool = True, backend: str | None = None,
+                      temperature_range=None) -> Verification:
     """Close ``controller`` on the full model, at nominal and at scaled VEM moduli.
 
     Parameters
@@ -326,13 +404,19 @@ def verify_controller(reduction, controller, config=None, vem_scales=VEM_SCALES,
     controller : object with ``a, b, c, d`` and ``sensors`` (or ``input_names``)
         Output feedback, ``v = K y`` (positive feedback, :mod:`acld.control.closedloop`).
     config : acld.model.config.BeamConfig, optional
-        The configuration the scaled models are built from (required with ``vem_scales``).
+        The configuration the scaled models are built from (required with ``vem_scales``
+        or ``temperature_range``).
     vem_scales : sequence of float
         Factors on every ``g_inf``; empty for none.
     margins : bool
         Compute the disk margins at the plant input on the nominal full model.
     backend : {"numpy", "c"}, optional
         Element kernels of the scaled models.
+    temperature_range : tuple of float, optional
+        ``(A, B)`` (degC): also close the loop at :func:`temperature_samples` of the range
+        and at the two midpoints beside the sample whose least-damped pole is nearest the
+        imaginary axis (where the loop is least stable; the finer grid checks that it does
+        not peak between samples).
 
     Returns
     -------
@@ -343,21 +427,60 @@ def verify_controller(reduction, controller, config=None, vem_scales=VEM_SCALES,
     ModelError
         For a scale without a configuration, or a non-positive scale.
     """
-    from acld.pipeline import build_model
     from acld.reduce.statespace import full_state_space
 
     sensors = list(controller_sensors(controller))
     plant = full_state_space(reduction.full, outputs=sensors)
     nominal = check_output_feedback(reduction, controller, plant=plant, name="full GHM model")
-    cases = []
-    if len(vem_scales) and config is None:
+    if (len(vem_scales) or temperature_range is not None) and config is None:
         raise ModelError("vem_scales: the configuration is needed to build the scaled models")
-    for scale in vem_scales:
-        model = build_model(scaled_config(config, scale), backend=backend)
-        check = check_output_feedback(reduction, controller,
-                                      plant=full_state_space(model, outputs=sensors),
-                                      name=f"full GHM model, g_inf x {scale:g}")
-        cases.append(RobustCase(vem_scale=float(scale), check=check))
+    cases = [_case(reduction, controller, scaled_config(config, s), sensors, backend,
+                   vem_scale=float(s)) for s in vem_scales]
+    if temperature_range is not None:
+        cases += _temperature_cases(reduction, controller, config, sensors, backend,
+                                    temperature_range)
     disk = (input_disk_margins(reduction.full, plant, controller, reduction.reduced,
                                nominal.poles) if margins else None)
     return Verification(nominal=nominal, robust=tuple(cases), disk_margins=disk)
+
+
+def _case(reduction, controller, config, sensors, backend, vem_scale=None,
+          temperature=None) -> RobustCase:
+    """The loop closed on the full model of ``config``."""
+    from acld.pipeline import build_model
+    from acld.reduce.statespace import full_state_space
+
+    model = build_model(config, backend=backend)
+    name = (f"full GHM model, g_inf x {vem_scale:g}" if temperature is None
+            else f"full GHM model at {temperature:g} degC")
+    check = check_output_feedback(reduction, controller,
+                                  plant=full_state_space(model, outputs=sensors), name=name)
+    return RobustCase(vem_scale=vem_scale, check=check, temperature=temperature)
+
+
+def _temperature_cases(reduction, controller, config, sensors, backend, span) -> list:
+    """The loops at :func:`temperature_samples` of ``span`` and the two midpoints beside
+    the worst, in temperature order."""
+    samples = temperature_samples(*span)
+    configs = [config_at_temperature(config, t) for t in samples]  # refused before work
+    cases = [_case(reduction, controller, c, sensors, backend, temperature=float(t))
+             for t, c in zip(samples, configs)]
+    worst = int(np.argmax([_least_damping(c.check) for c in cases]))
+    between = [0.5 * (samples[j] + samples[j + 1]) for j in (worst - 1, worst)
+               if 0 <= j < samples.size - 1]
+    cases += [_case(reduction, controller, config_at_temperature(config, t), sensors,
+                    backend, temperature=float(t)) for t in between]
+    return sorted(cases, key=lambda c: c.temperature)
+
+
+def _least_damping(check: FullLoopCheck) -> float:
+    """How near the loop is to instability: ``max re / |lambda|`` over its poles, the
+    undamped ones within the eigenvalue accuracy left out (they sit at 0 on every model
+    and would tie every sample); positive when unstable."""
+    from acld.control.closedloop import MARGINAL_TOLERANCE
+
+    re, im = check.poles[:, 0], check.poles[:, 1]
+    size = np.maximum(np.hypot(re, im), np.finfo(float).tiny)
+    ratio = re / size
+    resolved = ratio[np.abs(ratio) > MARGINAL_TOLERANCE]
+    return float(resolved.max()) if resolved.size else 0.0
