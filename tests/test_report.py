@@ -403,6 +403,54 @@ def test_full_loop_on_a_two_patch_beam_leaves_the_truncated_modes_alone():
     assert max(np.min(np.abs(lam - z)) / abs(z) for z in kept) < 1e-10
 
 
+def test_full_loop_at_scaled_vem_moduli_against_loops_assembled_here():
+    """The table's g_inf x 0.5 and x 2 loops against models built here from the TOML with
+    every g_inf edited as text, each loop assembled here (u = -K modal_filter Y with the
+    nominal model's filter; the old LQG in feedback with the plant)."""
+    import re
+    from importlib import resources
+
+    from acld.control.lqg import design_lqg
+    from acld.control.lqr import design_lqr
+    from acld.model.paper import TABLE4_Q10_R
+
+    text = resources.files("acld.data").joinpath("structure1.toml").read_text()
+    structure = experiments.prepare_structure("structure1")
+    reduced = structure.modal.reduced
+    q = np.full(reduced.n_states, 10.0)
+    rows = responses.full_loop({"structure1": structure},
+                               {"structure1": {"Q = 10 I": (q, TABLE4_Q10_R)}}
+                               )["structure1"]["Q = 10 I"]
+    k, _, _ = design_lqr(reduced, q, TABLE4_Q10_R)
+    old = design_lqg(reduced, q, TABLE4_Q10_R, sensor="tip_velocity", rolloff=None)
+    row = slice(old.sensor_row, old.sensor_row + 1)
+    for i, scale in enumerate((0.5, 2.0)):
+        edited = re.sub(r"g_inf = ([0-9.eE+-]+)",
+                        lambda mt: f"g_inf = {float(mt.group(1)) * scale!r}", text)
+        plant = full_state_space(acld.build_model(acld.loads_config(edited)))
+        vc = plant.voltage_columns
+        b, c, d = plant.b[:, vc], plant.c[row], plant.d[row, vc]
+        loops = {"state_feedback": plant.a - b @ k @ reduced.modal_filter,
+                 "old_lqg_tip_velocity": np.block([[plant.a, b @ old.c],
+                                                   [old.b @ c, old.a + old.b @ d @ old.c]])}
+        for key, loop in loops.items():
+            lam = np.linalg.eigvals(loop)
+            got = rows[key]["vem_scales"][i]
+            assert got["vem_scale"] == scale
+            assert got["stable"] == bool(np.all(lam.real < 0))
+            # The same LAPACK routine on matrices assembled two ways (as above).
+            assert got["max_real_part"] == pytest.approx(lam.real.max(), rel=1e-8, abs=1e-9)
+    # Rendered: one cell per scale, "**NO**" exactly where a scaled loop is unstable.
+    results = {"full_loop": {"structure1": {"Q = 10 I": rows}}}
+    from acld.report.render import _full_loop
+
+    lines = [ln for ln in _full_loop(results) if ln.startswith("| structure1 |")]
+    assert len(lines) == len(rows)
+    for line, r in zip(lines, rows.values()):
+        cells = line.rstrip(" |").split(" | ")[-1].split(" / ")
+        assert [cell == "yes" for cell in cells] == [c["stable"] for c in r["vem_scales"]]
+
+
 def _spillover_lines(text: str) -> list[str]:
     return [line for line in text.splitlines() if line.startswith("**Spillover:")]
 

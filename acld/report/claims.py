@@ -202,8 +202,14 @@ def _truncated_design(results: dict) -> Verdict:
                        f"{sum(k == key for k, _, _ in rows)} stable" for key in keys)
     state = [r for key, _, r in rows if key == "state_feedback"]
     shift = max(abs(r["full_damping_ratio"] - r["reduced_damping_ratio"]) for r in state)
+    # The material's modulus is not the truncation the claim is about: the loops at 0.5x
+    # and 2x g_inf are evidence, not the verdict.
+    scaled = "; ".join(
+        f"{key}: {sum(all(c['stable'] for c in r.get('vem_scales', [])) for k, _, r in rows if k == key)}"
+        f" of {sum(k == key for k, _, _ in rows)}" for key in keys)
     evidence = (f"full GHM loops: {counts}; through the modal filter the first-mode damping "
-                f"moves by at most {100 * shift:.2g} percentage points")
+                f"moves by at most {100 * shift:.2g} percentage points; stable also at 0.5x "
+                f"and 2x g_inf: {scaled}")
     unstable = [(key, case, r) for key, case, r in rows if not r["stable"]]
     why = " ".join(
         f"{case}: growth {r['max_real_part']:.4g} 1/s at {r['worst_pole_hz']:.5g} Hz"

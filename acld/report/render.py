@@ -286,15 +286,19 @@ def _full_loop(res: dict) -> list[str]:
              "negative-imaginary). `acld control` refuses to write any of them whose "
              "full loop is unstable. The claim below is judged on the default designs. First "
              "mode: the reduced loop's first oscillatory pole and the full loop's pole "
-             "nearest it.", "",
+             "nearest it. Each loop is also closed on the full models with every g_inf "
+             "times 0.5 and 2 (what `acld control` checks by default; the LQR through the "
+             "modal filter built from the nominal model): the last column.", "",
+             *_scaled_summary(res),
              "| structure | weights | controller | first mode, reduced loop | full loop | "
-             "full loop stable | largest real part |", "|---|---|---|---|---|---|---|"]
+             "full loop stable | largest real part | g_inf x 0.5 / x 2 |",
+             "|---|---|---|---|---|---|---|---|"]
     for s, sets in res["full_loop"].items():
         for label, rows in sets.items():
             for key, r in rows.items():
                 if "refused" in r:
                     lines.append(f"| {s} | {label} | {FULL_LOOP_CONTROLLERS[key]} | refused: "
-                                 f"{r['refused']} | | | |")
+                                 f"{r['refused']} | | | | |")
                     continue
                 verdict = ("yes" if r["stable"] else
                            "**NO (spillover)**" if r["spillover_unstable"] else "**NO**")
@@ -303,8 +307,33 @@ def _full_loop(res: dict) -> list[str]:
                              f"{r['reduced_frequency_hz']:.3f} Hz | "
                              f"{100 * r['full_damping_ratio']:.2f}% at "
                              f"{r['full_frequency_hz']:.3f} Hz | {verdict} | "
-                             f"{r['max_real_part']:.4g} 1/s at {r['worst_pole_hz']:.5g} Hz |")
+                             f"{r['max_real_part']:.4g} 1/s at {r['worst_pole_hz']:.5g} Hz | "
+                             f"{_scaled_cell(r)} |")
     return lines + [""]
+
+
+def _scaled_cell(row: dict) -> str:
+    """``yes`` or ``**NO** (+growth 1/s at f Hz)`` per VEM scale, separated by `` / ``."""
+    return " / ".join("yes" if c["stable"] else
+                      f"**NO** ({c['max_real_part']:+.3g} 1/s at {c['worst_pole_hz']:.4g} Hz)"
+                      for c in row.get("vem_scales", [])) or "not checked"
+
+
+def _scaled_summary(res: dict) -> list[str]:
+    """One line: how many loops of each controller stay stable at both VEM scales."""
+    counts: dict = {}
+    for sets in res["full_loop"].values():
+        for rows in sets.values():
+            for key, r in rows.items():
+                if "refused" in r or not r.get("vem_scales"):
+                    continue
+                both = r["stable"] and all(c["stable"] for c in r["vem_scales"])
+                got = counts.setdefault(FULL_LOOP_CONTROLLERS[key], [0, 0])
+                got[0], got[1] = got[0] + both, got[1] + 1
+    if not counts:
+        return []
+    return ["Stable at nominal, 0.5x and 2x g_inf alike: " + "; ".join(
+        f"{name} {n} of {m}" for name, (n, m) in counts.items()) + ".", ""]
 
 
 def _claims(res: dict) -> list[str]:

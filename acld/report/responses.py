@@ -173,14 +173,49 @@ def full_loop_weights(tuning: dict, n_states: int) -> dict:
             for s, runs in tuning.items()}
 
 
-def _full_loop_row(check) -> dict:
+def _full_loop_row(check, scaled=None) -> dict:
     first = {key: float(values[0]) for key, values in check.reduced_vs_full().items()}
     re, im = check.worst_pole
     return {**first, "stable": check.stable, "reduced_stable": check.reduced_stable,
             "spillover_unstable": check.spillover_unstable,
             "max_real_part": check.max_real_part, "worst_pole": [re, im],
             "worst_pole_hz": float(np.hypot(re, im) / (2 * np.pi)),
-            "n_states": check.n_states, "summary": check.summary}
+            "n_states": check.n_states, "summary": check.summary,
+            "vem_scales": scaled or []}
+
+
+def _scaled_models(config) -> dict:
+    """The full GHM models with every ``g_inf`` times each of ``acld control``'s default
+    :data:`acld.control.verify.VEM_SCALES`."""
+    from acld.control.verify import VEM_SCALES, scaled_config
+    from acld.pipeline import build_model
+
+    return {x: build_model(scaled_config(config, x)) for x in VEM_SCALES}
+
+
+def _scaled_rows(models: dict, reduction, controller=None, gain=None) -> list:
+    """The same controller (or LQR ``gain`` through the nominal modal filter) closed on
+    each scaled full model: ``vem_scale``, ``stable``, ``max_real_part``, the worst pole's
+    frequency."""
+    from types import SimpleNamespace
+
+    from acld.control.verify import controller_sensors
+    from acld.reduce.statespace import full_state_space
+
+    rows = []
+    for scale, model in models.items():
+        if gain is None:
+            plant = full_state_space(model, outputs=list(controller_sensors(controller)))
+            check = check_output_feedback(reduction, controller, plant=plant)
+        else:  # the filter was built from the nominal model, as a built one would be
+            check = check_state_feedback(SimpleNamespace(
+                state_space=full_state_space(model), reduced=reduction.reduced, full=model),
+                gain)
+        re, im = check.worst_pole
+        rows.append({"vem_scale": scale, "stable": check.stable,
+                     "max_real_part": check.max_real_part,
+                     "worst_pole_hz": float(np.hypot(re, im) / (2 * np.pi))})
+    return rows
 
 
 def full_loop(structures: dict, weights: dict) -> dict:
@@ -194,7 +229,8 @@ def full_loop(structures: dict, weights: dict) -> dict:
     (:func:`acld.control.closedloop.check_output_feedback`); a design that is refused (no
     admissible H-infinity controller) is a row ``{"refused": reason}``. First-mode damping of
     the reduced loop beside the full loop's nearest pole, stability and the largest real
-    part of the full loop.
+    part of the full loop; and each loop again on the full models with every ``g_inf``
+    times 0.5 and 2 (``vem_scales``: ``acld control``'s default check).
 
     Parameters
     ----------
@@ -210,31 +246,36 @@ def full_loop(structures: dict, weights: dict) -> dict:
     out = {}
     for s, sets in weights.items():
         reduction = structures[s].modal
+        config = reduction.full.structure.mesh.config
+        scaled = _scaled_models(config)
+
+        def row(red, controller):
+            return _full_loop_row(check_output_feedback(red, controller),
+                                  _scaled_rows(scaled, red, controller))
+
         # The default LQG's design model: the retained modes plus the residual ones.
-        wide = reduce_model(reduction.full.structure.mesh.config,
-                            n_modes=reduction.reduced.n_modes + DEFAULT_RESIDUAL_MODES,
+        wide = reduce_model(config, n_modes=reduction.reduced.n_modes + DEFAULT_RESIDUAL_MODES,
                             method="modal")
         try:
-            hinf = _full_loop_row(check_output_feedback(
-                reduction, design_hinf(reduction, ("tip_velocity",))))
+            hinf = row(reduction, design_hinf(reduction, ("tip_velocity",)))
         except NumericalError as exc:  # refused, as `acld control` refuses it
             hinf = {"refused": str(exc)}
-        charged = reduce_model(reduction.full.structure.mesh.config,
-                               n_modes=reduction.reduced.n_modes, method="modal",
+        charged = reduce_model(config, n_modes=reduction.reduced.n_modes, method="modal",
                                outputs="charge")
-        ppf = _full_loop_row(check_output_feedback(charged,
-                                                   design("ppf", charged, ("charge",), {})))
+        ppf = row(charged, design("ppf", charged, ("charge",), {}))
         out[s] = {}
         for label, (q, r) in sets.items():
             gain, _, _ = design_lqr(reduction.reduced, q, r)
-            checks = {"state_feedback": check_state_feedback(reduction, gain)}
+            rows = {"state_feedback": _full_loop_row(
+                check_state_feedback(reduction, gain),
+                _scaled_rows(scaled, reduction, gain=gain))}
             for sensor in SENSORS:
                 old = design_lqg(reduction.reduced, q, r, sensor=sensor, rolloff=None)
-                checks[f"old_lqg_{sensor}"] = check_output_feedback(reduction, old)
+                rows[f"old_lqg_{sensor}"] = row(reduction, old)
                 new = design("lqg", wide, (sensor,), {
                     "q": q, "r": r, "residual_modes": DEFAULT_RESIDUAL_MODES})
-                checks[f"lqg_{sensor}"] = check_output_feedback(wide, new)
-            out[s][label] = {key: _full_loop_row(c) for key, c in checks.items()}
+                rows[f"lqg_{sensor}"] = row(wide, new)
+            out[s][label] = rows
             out[s][label]["hinf_tip_velocity"] = hinf  # no weights: the same for every set
             out[s][label]["ppf_charge"] = ppf
     return out
