@@ -185,3 +185,60 @@ def test_a_passive_patch_has_no_charge_and_ppf_uses_the_active_one():
     ctrl = design_ppf(reduction)
     assert ctrl.sensors == ("charge_2",) and ctrl.output_names == ("voltage patch 1 (V)",)
     assert check_output_feedback(reduction, ctrl).stable
+
+
+def test_ppf_disk_margin_is_python_controls_and_one_sided():
+    """Structure 1's PPF loop: the disk margin against python-control's ``disk_margins`` on
+    ``L = -K G`` built here from the GHM matrices (v = K y is positive feedback), and why
+    it is small: the balanced disk is symmetric, the NI guarantee is not. A gain below
+    1 / lambda_max(G(0) K(0)) or any phase lag keeps the loop stable, a phase lead of
+    twice the disk's phase margin where the disk is smallest does not (eigenvalues of the
+    loop assembled here)."""
+    control = pytest.importorskip("control")
+    from acld.control.laws import design
+    from acld.control.verify import verify_controller
+
+    config = acld.paper_config("structure1")
+    red = acld.reduce_model(config, n_modes=4, outputs="charge")
+    ctrl = design("ppf", red, ("charge",), {})
+    dm = verify_controller(red, ctrl, config, vem_scales=()).disk_margins
+    full = red.full
+    m, d, k = (x.toarray() for x in (full.mass, full.damping, full.stiffness))
+    n = m.shape[0]
+    minv = np.linalg.inv(m)
+    f = full.piezo_force[:, :1]
+    a = np.block([[np.zeros((n, n)), np.eye(n)], [-minv @ k, -minv @ d]])
+    b = np.vstack([np.zeros((n, 1)), minv @ f])
+    c = np.hstack([f.T, np.zeros((1, n))])  # charge = f^T X (reciprocity, codegen)
+    # Velocities in units of 1e4 rad/s x m: python-control evaluates L = -K G through the
+    # series state space, where the raw realisation's rounding moved alpha by 0.5%.
+    t = np.r_[np.ones(n), 1e4 * np.ones(n)]
+    plant = control.ss(a * t[None, :] / t[:, None], b / t[:, None], c * t[None, :], 0)
+    gain = control.ss(ctrl.a, ctrl.b, ctrl.c, ctrl.d)
+    w0 = dm.frequency_rad_s
+    w = np.concatenate([np.logspace(0, 5, 2000), w0 * (1 + np.linspace(-2e-3, 2e-3, 801))])
+    w.sort()
+    ref = control.disk_margins(-gain * plant, w, skew=0.0)
+    # Ours is refined by Brent's method, the reference's grid is 5e-6 w0 apart near w0;
+    # what is left is the realisation's rounding near -1 (measured 1.7e-4 relative).
+    assert dm.disk_margin == pytest.approx(ref[0], rel=1e-3)
+    assert dm.phase_margin_deg == pytest.approx(ref[2], rel=1e-3)
+    # The other sign is another loop, with another margin: the convention matters.
+    assert abs(control.disk_margins(gain * plant, w, skew=0.0)[0] / ref[0] - 1) > 0.1
+
+    def stable(controller) -> bool:
+        kc = control.ss(controller)
+        loop = np.block([[a + b @ kc.D @ c, b @ kc.C], [kc.B @ c, kc.A]])
+        lam = np.linalg.eigvals(loop)
+        return bool(lam.real.max() <= 1e-10 * np.abs(lam).max())
+
+    lam0 = (c @ np.linalg.solve(-a, b)).item() * np.asarray(gain.dcgain()).item()  # G(0) K(0)
+    assert 0 < lam0 < 1 and dm.gain_margin_db < 20 * np.log10(1 / lam0) / 10
+    assert stable(0.99 / lam0 * gain) and not stable(1.01 / lam0 * gain)
+
+    def lead(degrees):  # unit DC gain, the largest phase lead `degrees` at w0
+        r = (1 + np.sin(np.radians(degrees))) / (1 - np.sin(np.radians(degrees)))
+        return control.tf([1 / (w0 / np.sqrt(r)), 1], [1 / (w0 * np.sqrt(r)), 1])
+
+    assert not stable(control.series(gain, lead(2 * dm.phase_margin_deg)))
+    assert stable(control.series(gain, 1 / lead(5.0)))  # a 5 degree lag
