@@ -92,7 +92,8 @@ def model_arguments(p, temperature_range: bool = False) -> None:
                    metavar="T or A:B" if temperature_range else None,
                    help="temperature of the viscoelastic layers (degC; replaces the "
                         "configuration's; default: each layer's reference temperature)"
-                   + ("; A:B also closes the loop over that range (degC)"
+                   + ("; A:B also closes the loop over that range (degC; "
+                      "--temperature=-10:20 when A is negative)"
                       if temperature_range else ""))
     p.add_argument("--backend", choices=BACKENDS, default=None,
                    help="element kernels (default: c when built, else numpy)")
