@@ -92,7 +92,8 @@ def model_modes(model: GHMModel, n_modes: int | None = None, method: str = "auto
                         creep_shifts=model.creep_shifts() if creep else (),
                         element_stiffness=ElementStiffness(model, model.backend),
                         estimates=lambda count: undamped_estimates(model, count),
-                        rounding=rounding, rigid=model.rigid_vectors)
+                        rounding=rounding, rigid=model.rigid_vectors,
+                        first_order=model.first_order)
 
 
 def _check_rounding(model: GHMModel) -> float:

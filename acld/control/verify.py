@@ -31,6 +31,7 @@ from acld.control.closedloop import FullLoopCheck, check_output_feedback
 from acld.control.response import (PencilSolver, controller_response,  # noqa: F401
                                    plant_frequency_response)
 from acld.errors import ModelError
+from acld.model.viscoelastic import full_model_name
 
 #: Default ``g_inf`` factors of the robustness check (``acld control --vem-scale``).
 VEM_SCALES = (0.5, 2.0)
@@ -381,7 +382,7 @@ class Verification:
         for where, check in cases:
             if not check.stable:
                 re, im = check.worst_pole
-                return (f"the loop closed on the full GHM model{where} is unstable: largest "
+                return (f"the loop closed on the full model{where} is unstable: largest "
                         f"real part {check.max_real_part:+.4g} 1/s, pole at "
                         f"{np.hypot(re, im) / (2 * np.pi):.5g} Hz ({re:.4g} + {im:.4g}i rad/s)"
                         f"; nothing written (--allow-unstable writes it anyway)")
@@ -431,45 +432,47 @@ def verify_controller(reduction, controller, config=None, vem_scales=VEM_SCALES,
 
     sensors = list(controller_sensors(controller))
     plant = full_state_space(reduction.full, outputs=sensors)
-    nominal = check_output_feedback(reduction, controller, plant=plant, name="full GHM model")
+    full_name = full_model_name(reduction.full.structure.viscoelastic)
+    nominal = check_output_feedback(reduction, controller, plant=plant, name=full_name)
     if (len(vem_scales) or temperature_range is not None) and config is None:
         raise ModelError("vem_scales: the configuration is needed to build the scaled models")
     cases = [_case(reduction, controller, scaled_config(config, s), sensors, backend,
-                   vem_scale=float(s)) for s in vem_scales]
+                   full_name, vem_scale=float(s)) for s in vem_scales]
     if temperature_range is not None:
         cases += _temperature_cases(reduction, controller, config, sensors, backend,
-                                    temperature_range)
+                                    full_name, temperature_range)
     disk = (input_disk_margins(reduction.full, plant, controller, reduction.reduced,
                                nominal.poles) if margins else None)
     return Verification(nominal=nominal, robust=tuple(cases), disk_margins=disk)
 
 
-def _case(reduction, controller, config, sensors, backend, vem_scale=None,
+def _case(reduction, controller, config, sensors, backend, full_name, vem_scale=None,
           temperature=None) -> RobustCase:
     """The loop closed on the full model of ``config``."""
     from acld.pipeline import build_model
     from acld.reduce.statespace import full_state_space
 
     model = build_model(config, backend=backend)
-    name = (f"full GHM model, g_inf x {vem_scale:g}" if temperature is None
-            else f"full GHM model at {temperature:g} degC")
+    name = (f"{full_name}, g_inf x {vem_scale:g}" if temperature is None
+            else f"{full_name} at {temperature:g} degC")
     check = check_output_feedback(reduction, controller,
                                   plant=full_state_space(model, outputs=sensors), name=name)
     return RobustCase(vem_scale=vem_scale, check=check, temperature=temperature)
 
 
-def _temperature_cases(reduction, controller, config, sensors, backend, span) -> list:
+def _temperature_cases(reduction, controller, config, sensors, backend, full_name,
+                       span) -> list:
     """The loops at :func:`temperature_samples` of ``span`` and the two midpoints beside
     the worst, in temperature order."""
     samples = temperature_samples(*span)
     configs = [config_at_temperature(config, t) for t in samples]  # refused before work
-    cases = [_case(reduction, controller, c, sensors, backend, temperature=float(t))
-             for t, c in zip(samples, configs)]
+    cases = [_case(reduction, controller, c, sensors, backend, full_name,
+                   temperature=float(t)) for t, c in zip(samples, configs)]
     worst = int(np.argmax([_least_damping(c.check) for c in cases]))
     between = [0.5 * (samples[j] + samples[j + 1]) for j in (worst - 1, worst)
                if 0 <= j < samples.size - 1]
     cases += [_case(reduction, controller, config_at_temperature(config, t), sensors,
-                    backend, temperature=float(t)) for t in between]
+                    backend, full_name, temperature=float(t)) for t in between]
     return sorted(cases, key=lambda c: c.temperature)
 
 

@@ -242,7 +242,8 @@ def truncate_modes(model, modes, n_modes: int = 4, normalisation: str = "referen
     Returns
     -------
     ReducedModel
-        With ``modal_filter`` in the coordinates ``Y = [X'; X]`` of the full model.
+        With ``modal_filter`` in the coordinates ``Y = [X'; X]`` of the full model
+        (``[X_s'; X]`` with first-order coordinates, :func:`acld.modes.modal.state_matrix`).
     """
     from acld.reduce.models import input_names
     from acld.reduce.outputs import build_outputs, select
@@ -253,11 +254,14 @@ def truncate_modes(model, modes, n_modes: int = 4, normalisation: str = "referen
     user = build_outputs(outputs, model.structure)
     wanted = user.with_tip()
     m, k = model.mass, model.stiffness
+    # First-order coordinates (no mass, acld.model.viscoelastic) have no velocity state:
+    # the left eigenvector on Y = [X_s'; X] is [(M phi)_s, -(K phi) / l].
+    second = np.setdiff1d(np.arange(model.n_total), model.first_order)
 
     def quantities(lam, phi):
         rows = phi.T @ forces
         cols = wanted.modal_columns(phi, lam)
-        filters = np.hstack([(m @ phi).T, -(k @ phi).T / lam[:, None]])
+        filters = np.hstack([(m @ phi)[second].T, -(k @ phi).T / lam[:, None]])
         return rows, cols, filters
 
     lam = modes.eigenvalues
@@ -268,7 +272,7 @@ def truncate_modes(model, modes, n_modes: int = 4, normalisation: str = "referen
           else None)
     c_lam, c_rows, c_cols, c_filters = (np.zeros(0), np.zeros((0, forces.shape[1])),
                                         np.zeros((len(wanted.outputs), 0)),
-                                        np.zeros((0, 2 * model.n_total)))
+                                        np.zeros((0, second.size + model.n_total)))
     if creep_modes and modes.creep_eigenvalues.size:
         c_lam = modes.creep_eigenvalues.astype(complex)
         c_rows, c_cols, c_filters = quantities(c_lam, modes.creep_vectors)
@@ -392,12 +396,42 @@ def assemble_modal_model(data: ModalData, d_matrix, input_names, output_names,
     -------
     ReducedModel
     """
+    a, b, c, filters, scale = _modal_blocks(data, normalisation, reference_displacement)
+    d = np.array(d_matrix, dtype=float, copy=True)
+    if static_correction:
+        reduced_dc = d - c @ np.linalg.solve(a, b)
+        rows = [TIP_DISPLACEMENT] if static_rows is None else np.asarray(static_rows)
+        d[rows] += (np.asarray(dc_gain) - reduced_dc)[rows]
+    k = data.eigenvalues.size
+    lam = data.eigenvalues
+    mag = np.abs(lam)
+    return ReducedModel(
+        a=a, b=b, c=c, d=d, eigenvalues=lam, frequencies_hz=mag / (2 * np.pi),
+        damping_ratios=-lam.real / mag, state_scale=scale,
+        voltage_scale=reference_voltage if normalisation == "reference" else 1.0,
+        normalisation=normalisation, static_correction=bool(static_correction),
+        input_names=tuple(input_names), output_names=tuple(output_names),
+        output_units=(tuple(output_units) if output_units is not None
+                      else tuple(output_unit(n) for n in output_names)),
+        state_names=_state_names(k) + tuple(f"creep {r:.4g}/s displacement"
+                                            for r in data.creep_eigenvalues),
+        reference_displacement=(reference_displacement if normalisation == "reference"
+                                else 1.0),
+        modal_filter=filters)
+
+
+def _modal_blocks(data: ModalData, normalisation, reference_displacement):
+    """``A, B, C``, the modal filter and the state scale of the real modal model.
+
+    Each complex pair gives a 2x2 block of Eq. (31) (displacement and velocity of the
+    mode), each real creep eigenvalue one state; the states are then scaled by
+    ``S = diag(scale)``: ``A_hat = S^-1 A S``, ``B_hat = S^-1 B``, ``C_hat = C S``.
+    """
     k = data.eigenvalues.size
     n_creep = data.creep_eigenvalues.size
-    n_in = data.rows.shape[1]
     size = 2 * k + n_creep
     a = np.zeros((size, size))
-    b = np.zeros((size, n_in))
+    b = np.zeros((size, data.rows.shape[1]))
     c = np.zeros((data.cols.shape[0], size))
     filters = np.zeros((size, data.filters.shape[1]))
     scale = np.ones(size)
@@ -405,12 +439,7 @@ def assemble_modal_model(data: ModalData, d_matrix, input_names, output_names,
         sigma, omega = mu.real, mu.imag
         col, row, psi = data.cols[:, j], data.rows[j], data.filters[j]
         if normalisation == "reference":
-            tip = col[TIP_DISPLACEMENT]
-            if abs(tip) <= 1e-12 * max(np.max(np.abs(data.cols[TIP_DISPLACEMENT])), 1e-300):
-                raise NumericalError(f"truncation: mode {j + 1} ({omega / 2 / np.pi:.2f} Hz) "
-                                     f"has no tip displacement (|C phi| = {abs(tip):.2e}); "
-                                     f"use normalisation='unit'")
-            factor = (-0.5j / omega) / tip  # then C_tip phi = -i / (2 omega): z1 = tip disp
+            factor = _reference_factor(data, j, col, omega)
             scale[2 * j:2 * j + 2] = [reference_displacement, abs(mu) * reference_displacement]
         else:
             factor = data.unit[j]
@@ -431,28 +460,15 @@ def assemble_modal_model(data: ModalData, d_matrix, input_names, output_names,
         filters[j] = data.creep_filters[i] * tip
         if normalisation == "reference":
             scale[j] = reference_displacement
-    # Scaled states x_hat = S^-1 z: A_hat = S^-1 A S, B_hat = S^-1 B, C_hat = C S.
     a = a * scale[None, :] / scale[:, None]
-    b = b / scale[:, None]
-    filters = filters / scale[:, None]
-    c = c * scale[None, :]
-    d = np.array(d_matrix, dtype=float, copy=True)
-    if static_correction:
-        reduced_dc = d - c @ np.linalg.solve(a, b)
-        rows = [TIP_DISPLACEMENT] if static_rows is None else np.asarray(static_rows)
-        d[rows] += (np.asarray(dc_gain) - reduced_dc)[rows]
-    lam = data.eigenvalues
-    mag = np.abs(lam)
-    return ReducedModel(
-        a=a, b=b, c=c, d=d, eigenvalues=lam, frequencies_hz=mag / (2 * np.pi),
-        damping_ratios=-lam.real / mag, state_scale=scale,
-        voltage_scale=reference_voltage if normalisation == "reference" else 1.0,
-        normalisation=normalisation, static_correction=bool(static_correction),
-        input_names=tuple(input_names), output_names=tuple(output_names),
-        output_units=(tuple(output_units) if output_units is not None
-                      else tuple(output_unit(n) for n in output_names)),
-        state_names=_state_names(k) + tuple(f"creep {r:.4g}/s displacement"
-                                            for r in data.creep_eigenvalues),
-        reference_displacement=(reference_displacement if normalisation == "reference"
-                                else 1.0),
-        modal_filter=filters)
+    return a, b / scale[:, None], c * scale[None, :], filters / scale[:, None], scale
+
+
+def _reference_factor(data: ModalData, j: int, col, omega: float) -> complex:
+    """The factor that makes mode ``j``'s first state its tip displacement (m)."""
+    tip = col[TIP_DISPLACEMENT]
+    if abs(tip) <= 1e-12 * max(np.max(np.abs(data.cols[TIP_DISPLACEMENT])), 1e-300):
+        raise NumericalError(f"truncation: mode {j + 1} ({omega / 2 / np.pi:.2f} Hz) "
+                             f"has no tip displacement (|C phi| = {abs(tip):.2e}); "
+                             f"use normalisation='unit'")
+    return (-0.5j / omega) / tip  # then C_tip phi = -i / (2 omega): z1 = tip disp
