@@ -117,3 +117,95 @@ def ppf_times() -> dict:
             figures[f"ppf_design_and_full_check_{tag}"] = min_and_spread(
                 both, repeat=3, min_time=0.0)[0]
     return figures
+
+
+# -- Two filters per patch (issue 14 follow-up): does a second filter raise the worst? ----
+
+def study_beams(n_beams: int = 30, seed: int = 0) -> list:
+    """The configurations of :func:`ppf_study`, in its order (study indices)."""
+    rng = np.random.default_rng(seed)
+    return ([acld.paper_config(f"structure{i}") for i in (1, 2, 3)]
+            + [random_config(rng) for _ in range(n_beams)])
+
+
+def _scaled_plants(config) -> list:
+    """Per scale of ``SCALES``: the full model's charge plant, its first mode and G(0)."""
+    from acld.control.ppf import static_charge_gain
+
+    out = []
+    for factor in SCALES:
+        model = acld.build_model(scale_vem(config, factor))
+        plant = full_state_space(model, outputs="charge")
+        b = plant.b[:, plant.voltage_columns]
+        rows = [plant.output_row(f"charge_{k + 1}") for k in range(b.shape[1])]
+        first = acld.full_modes(model, n_modes=1)
+        w, z = first.frequencies_hz[0] * 2 * np.pi, first.damping_ratios[0]
+        out.append({"a": plant.a, "b": b, "c": plant.c[rows], "open": z,
+                    "mu": complex(-z * w, w * np.sqrt(1 - z * z)),
+                    "g0": np.atleast_2d(static_charge_gain(model))})
+    return out
+
+
+def _filters(x, n_patches: int, gain):
+    """Every patch the same filters: ``x = [log w_j..., log zeta_j..., split logits]``, the
+    static gains sharing patch p's ``gain[p]`` (so lambda_max(G(0) K(0)) is the same for
+    any split)."""
+    from scipy.linalg import block_diag
+
+    nf = (len(x) + 1) // 3
+    share = np.exp(np.r_[x[2 * nf:], 0.0])
+    share /= share.sum()
+    a, b, c = [], [], []
+    for p in range(n_patches):
+        for j in range(nf):
+            w, z = np.exp(x[j]), np.exp(x[nf + j])
+            a.append(np.array([[0.0, 1.0], [-w * w, -2 * z * w]]))
+            b.append(np.zeros((2, n_patches)))
+            b[-1][1, p] = w * w
+            c.append(np.zeros((n_patches, 2)))
+            c[-1][p, 0] = gain[p] * share[j]
+    return block_diag(*a), np.vstack(b), np.hstack(c)
+
+
+def _worst_ratio(x, plants, gain) -> float:
+    """The least first-mode damping gain over ``SCALES`` (-1 if a loop is unstable)."""
+    ac, bc, cc = _filters(x, plants[0]["b"].shape[1], gain)
+    worst = np.inf
+    for p in plants:
+        lam = np.linalg.eigvals(np.block([[p["a"], p["b"] @ cc], [bc @ p["c"], ac]]))
+        if lam.real.max() > 1e-9 * np.abs(lam).max():
+            return -1.0
+        poles = np.c_[lam.real, np.abs(lam.imag)]
+        worst = min(worst, first_mode_damping(poles, p["mu"]) / p["open"])
+    return worst
+
+
+def two_filter_study(indices=(6, 16, 28, 29), margin: float = 0.2) -> dict:
+    """One and two PPF filters per patch (patch p's static gain ``1 / G(0)_pp`` scaled
+    for the NI margin ``margin`` on the worst scale, as ``design_ppf``), each optimised by Nelder-Mead on the worst first-mode
+    damping gain over the full models at 0.5x, 1x, 2x ``g_inf``. Slow (minutes a beam):
+    not part of ``make bench``."""
+    from scipy.optimize import minimize
+
+    configs, out = study_beams(), {}
+    for i in indices:
+        plants = _scaled_plants(configs[i])
+        gain = 1 / np.diag(plants[0]["g0"])
+        gain *= (1 - margin) / max(np.linalg.eigvals(p["g0"] * gain[None, :]).real.max()
+                                   for p in plants)
+        w1 = abs(plants[0]["mu"])
+
+        def best(starts, iterations):
+            x0 = max(starts, key=lambda x: _worst_ratio(x, plants, gain))
+            res = minimize(lambda x: -_worst_ratio(x, plants, gain), x0, method="Nelder-Mead",
+                           options={"xatol": 1e-4, "fatol": 1e-5, "maxiter": iterations})
+            return -res.fun, res.x
+
+        one, x1 = best([np.log([w, z]) for w in w1 * np.geomspace(0.7, 1.3, 9)
+                        for z in (0.01, 0.03, 0.1, 0.3)], 200)
+        two, x2 = best([np.r_[x1[0] + d1, x1[0] + d2, np.log(z), np.log(z), 0.0]
+                        for d1 in (-0.3, 0.0) for d2 in (0.0, 0.3) for z in (0.01, 0.1)], 500)
+        out[f"beam_{i}_one_filter_worst_ratio"] = float(one)
+        out[f"beam_{i}_two_filters_worst_ratio"] = float(two)
+        out[f"beam_{i}_two_filter_frequencies_rad_s"] = np.exp(x2[:2]).tolist()
+    return out
