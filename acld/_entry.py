@@ -11,11 +11,23 @@ the command line's own line and exit code: ``acld: interrupted`` (130),
 
 import os
 import signal
+import sys
 
 
-def _early(signum, frame):  # async-signal-safe: one write, then _exit
-    text = b"acld: interrupted\n" if signum == signal.SIGINT else b"acld: terminated\n"
-    os.write(2, text)
+def _early(signum, frame):  # one write, then _exit
+    # After a command stopped by a signal has printed its line (acld.cli.signals), a late
+    # signal (another one sent to the group, a redelivery) only ends the process, with
+    # the signal's code: one line in all.
+    # (That module may be half imported, the signal arriving while it loads.)
+    signals = getattr(sys.modules.get("acld.cli.signals"), "Signals", None)
+    if not getattr(signals, "stopped", False):
+        os.write(2, b"acld: interrupted\n" if signum == signal.SIGINT else
+                 b"acld: terminated\n")
+    else:  # (a Python handler, run between bytecodes: the command's output is kept)
+        try:
+            sys.stdout.flush()
+        except (OSError, ValueError):
+            pass
     os._exit(128 + signum)
 
 
@@ -33,4 +45,10 @@ def main() -> int:
     """
     from acld.cli.main import main as run
 
-    return run()
+    code = run()
+    # CPython (3.8 on) remembers a KeyboardInterrupt that ended a string exec (e.g. a
+    # dataclass's generated methods, while a module imports), even one the command then
+    # caught and reported, and under `python -m` ends the process by SIGINT (-2) instead
+    # of with the command's code. A string exec that ends normally clears that memory.
+    exec("")  # noqa: S102
+    return code

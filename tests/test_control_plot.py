@@ -101,11 +101,13 @@ def test_responses_match_python_control_interconnect(tmp_path, capsys):
                                  X0=np.concatenate([static, np.zeros(ctrl.a.shape[0])]))
     for ours, ref in ((got["load_closed"], load), (got["release_closed"], release)):
         # python-control steps the unbalanced loop (condition number of A about 1e21: m,
-        # m/s and GHM coordinates); its exponential is good to a few 1e-7 of the peak here.
+        # m/s and GHM coordinates); its exponential is good to 1e-7..2.2e-6 of the peak
+        # here, by the controller's last bits (SciPy's or SLICOT's Riccati solution, equal
+        # to 4e-13): hence 1e-5; the balanced exponential below checks ours to 1e-10.
         peak = np.abs(ref.outputs[0]).max()
-        assert np.abs(ours.tip_displacement_m - ref.outputs[0]).max() < 1e-6 * peak
+        assert np.abs(ours.tip_displacement_m - ref.outputs[0]).max() < 1e-5 * peak
         vpeak = np.abs(ref.outputs[1:]).max()
-        assert np.abs(ours.voltages_v.T - ref.outputs[1:]).max() < 1e-6 * vpeak
+        assert np.abs(ours.voltages_v.T - ref.outputs[1:]).max() < 1e-5 * vpeak
     # Tighter: python-control's loop matrices, balanced, one exponential from 0 to T (no
     # stepping): the step response y(T) = C x(T) + D f, x(T) = int_0^T e^{A s} ds b f.
     from scipy.linalg import expm, matrix_balance
@@ -194,3 +196,30 @@ def test_a_rank_one_mimo_loop_names_its_zero_singular_value():
     # sigma_1 of u v^T is |u| |v| (the outer product's only singular value).
     expected = np.linalg.norm(u[:, :, 0], axis=1) * np.hypot(0.3, 0.2)
     assert np.allclose(drawn[0].get_ydata(), expected, rtol=1e-12)
+
+
+@pytest.mark.skipif(not __import__("os").path.isdir("/proc/self"), reason="needs Linux /proc")
+def test_plot_folder_that_cannot_be_created_refused_before_any_work(tmp_path, capsys):
+    # /proc takes no new folder, even for root (for whom os.access always says writable):
+    # before the fix the controller was written, then mkdir raised a traceback (exit 1).
+    rc = main(["control", "--paper", "structure1", "--law", "ppf", "--output",
+               str(tmp_path / "c.npz"), "--plot", "/proc/acld-no-such-folder"])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert len(err.strip().splitlines()) == 1
+    assert err.startswith("acld: error: --plot: cannot create a folder in /proc")
+    assert not (tmp_path / "c.npz").exists()
+    rc = main(["lqr", "--paper", "structure1", "--plot", "/proc/acld-no-such-folder"])
+    assert rc == 2 and "--plot: cannot create a folder in /proc" in capsys.readouterr().err
+
+
+def test_plot_folder_name_too_long_refused_before_any_work(tmp_path, capsys):
+    # 300 bytes, beyond every common file system's 255 (it was an OSError traceback after
+    # the controller had been written); the probe leaves no folder behind.
+    rc = main(["control", "--paper", "structure1", "--law", "ppf", "--output",
+               str(tmp_path / "c.npz"), "--plot", str(tmp_path / ("x" * 300))])
+    err = capsys.readouterr().err
+    assert rc == 2 and len(err.strip().splitlines()) == 1
+    assert err.startswith("acld: error: --plot: cannot create a folder named ")
+    assert "(File name too long)" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == []

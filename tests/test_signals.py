@@ -173,3 +173,85 @@ def test_a_termination_python_would_ignore_is_delivered_again():
             for _ in range(500):  # 5 s at most
                 time.sleep(0.01)
     assert signal.getsignal(signal.SIGTERM) is before
+
+
+#: A command whose SIGTERM Python ignored once (raised in ``__del__``: a redelivery is
+#: due 10 ms later) and whose run then ends another way first (as when the same signal,
+#: sent to the whole group, breaks its worker pool): the redelivery must neither be
+#: raised while that way out is handled (it would escape as a traceback) nor reach the
+#: entry module's handler once Signals has restored it (a second line).
+_LATE_REDELIVERY = """
+import os, signal, sys, time
+import acld._entry  # its handler: the one restored when the command ends
+from acld.cli.signals import Signals
+
+class Finaliser:
+    def __del__(self):
+        os.kill(os.getpid(), signal.SIGTERM)
+
+with Signals() as signals:
+    try:
+        Finaliser()
+        raise RuntimeError("the pool broke")
+    except RuntimeError:
+        assert signals.terminating
+        time.sleep(0.05)  # the redelivery comes while the way out is being handled
+        print("acld: terminated", file=sys.stderr)
+time.sleep(0.2)
+print("done", flush=True)
+sys.exit(143)
+"""
+
+
+def test_a_redelivery_due_when_the_command_ends_prints_no_second_line():
+    # The flaky `tune` stopped through its process group printed "acld: terminated"
+    # twice: the parent's line, then the entry module's for a redelivered SIGTERM after
+    # Signals had restored it. One line, the command's exit code, its output kept.
+    done = subprocess.run([sys.executable, "-c", _LATE_REDELIVERY], capture_output=True,
+                          text=True, timeout=60)
+    assert done.stderr.count("acld: terminated") == 1, done.stderr
+    assert done.returncode == 143
+    assert done.stdout == "done\n"
+
+
+def test_a_caught_interrupt_inside_a_string_exec_keeps_the_exit_code(tmp_path):
+    # CPython remembers a KeyboardInterrupt that ended a string exec even when the code
+    # around it catches it, and `python -m` then dies of SIGINT (-2) instead of exiting
+    # with the command's code: Ctrl-C landing in a dataclass's generated methods while
+    # `python -m acld tune` imported (test_hostile's 0.5 s case, 4 runs in 6 under load).
+    # A command that meets exactly that, run through acld's entry as `python -m` runs it:
+    (tmp_path / "interrupted_command.py").write_text("""
+import importlib
+import sys
+import acld._entry
+
+def command():
+    try:
+        exec("raise KeyboardInterrupt")
+    except KeyboardInterrupt:
+        print("acld: interrupted", file=sys.stderr)
+        return 130
+
+importlib.import_module("acld.cli.main").main = command
+sys.exit(acld._entry.main())
+""")
+    done = subprocess.run([sys.executable, "-m", "interrupted_command"], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=60, check=False)
+    assert done.returncode == 130 and done.stderr == "acld: interrupted\n"
+
+
+def test_a_signal_while_the_signals_module_imports_is_one_line():
+    # The entry module's handler reads acld.cli.signals; a signal landing while that
+    # module is being imported found it half initialised (no Signals yet) and printed an
+    # AttributeError traceback (seen at 0.08-0.1 s after start, under load). The module
+    # object in that state, then the signal:
+    script = """
+import os, signal, sys, time, types
+import acld._entry
+sys.modules["acld.cli.signals"] = types.ModuleType("acld.cli.signals")  # half imported
+os.kill(os.getpid(), signal.SIGTERM)
+time.sleep(5)
+"""
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          timeout=60, check=False)
+    assert done.returncode == 143 and done.stderr == "acld: terminated\n", done.stderr

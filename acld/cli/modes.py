@@ -107,7 +107,7 @@ def _modes(args, model) -> tuple:
              "damping_error": condensed.damping_error,
              "guyan_frequency_error": condensed.guyan.frequency_error,
              "guyan_damping_error": condensed.guyan.damping_error}
-    return (condensed.modes.first(args.modes), 2 * model.n_physical,
+    return (condensed.structural_modes.first(args.modes), 2 * model.n_physical,
             f"condensed model, {model.n_physical} physical DOFs "
             f"({condensed.iterations} iterations of Eq. 26)", extra)
 
