@@ -3,6 +3,7 @@ model (nominal and scaled VEM moduli) and write it only if every loop is stable.
 
 from __future__ import annotations
 
+import contextlib
 import sys
 
 from acld.cli.options import (
@@ -100,6 +101,13 @@ def arguments(p) -> None:
     law_arguments(p)
 
 
+#: ``--vem-scale``'s range: a VEM's modulus changes by a factor of about 10 over 10 degC;
+#: three decades either way is far beyond any material and keeps every g_inf physical.
+VEM_SCALE_RANGE = (1e-3, 1e3)
+#: ``--rolloff``'s largest corner, in units of the highest regulated mode's ``|lambda|``.
+ROLLOFF_MAX = 1e3
+
+
 def _vem_scales(text: str) -> tuple:
     from acld.checks import number
 
@@ -107,7 +115,8 @@ def _vem_scales(text: str) -> tuple:
         return ()
     parts = text.split(",")
     try:
-        values = tuple(number("--vem-scale", float(v), positive=True) for v in parts)
+        values = tuple(number("--vem-scale", float(v), positive=True, minimum=VEM_SCALE_RANGE[0],
+                              maximum=VEM_SCALE_RANGE[1]) for v in parts)
     except ValueError:
         from acld.errors import ModelError
 
@@ -127,8 +136,10 @@ def _options(args) -> dict:
     from acld.control.lqg import NOISE_RANGE
 
     rolloff = args.rolloff
+    # A corner beyond 1e3 |lambda| filters nothing the loop could see, and overflows the
+    # filter's realisation long before 1e300.
     rolloff = None if str(rolloff).lower() == "none" else number(
-        "--rolloff", _float("--rolloff", rolloff), positive=True)
+        "--rolloff", _float("--rolloff", rolloff), positive=True, maximum=ROLLOFF_MAX)
     options = {
         "sensor_noise": (None if args.sensor_noise is None
                          else number("--sensor-noise", args.sensor_noise, positive=True,
@@ -285,19 +296,40 @@ def _design(args, law_name, config, n_modes, options) -> tuple:
     law = LAWS[law_name]
     if law_name != "lqg":
         options["residual_modes"] = 0
-    sensors = _sensors(args.sensor, config, options) if args.sensor else law.default_sensors
+    sensors = (_sensors(args.sensor, config, options) if args.sensor is not None
+               else law.default_sensors)
     outputs = list(sensors)
     if law_name == "lqg":  # a non-tip sensor's default noise is scaled from a tip output's
         outputs += [t for t in ("tip_displacement", "tip_velocity") if t not in sensors]
-    red = reduce_model(config, n_modes=n_modes + law.extra_modes(options),
-                       method=args.reduction, tol=args.tol, max_iterations=args.max_iterations,
-                       keep_internal=args.keep_internal_modes, backend=args.backend,
-                       outputs=",".join(outputs))
+    with _named_as_typed({"outputs": "--sensor"}):
+        red = reduce_model(config, n_modes=n_modes + law.extra_modes(options),
+                           method=args.reduction, tol=args.tol,
+                           max_iterations=args.max_iterations,
+                           keep_internal=args.keep_internal_modes, backend=args.backend,
+                           outputs=",".join(outputs))
     require_controllable(red.reduced, args)
     if law_name == "lqg":
         q, r = lq_weights(args, _Regulated(red.reduced, n_modes))
         options.update(q=q, r=r)
-    return red, design(law_name, red, sensors, options)
+    with _named_as_typed({"sensor": "--sensor", "sensors": "--sensor",
+                          "target_modes": "--target-modes"}):
+        return red, design(law_name, red, sensors, options)
+
+
+@contextlib.contextmanager
+def _named_as_typed(names: dict):
+    """Re-word a library error that names a keyword argument by the option the user typed
+    (``outputs: ...`` is ``--sensor: ...`` here)."""
+    from acld.errors import ModelError
+
+    try:
+        yield
+    except ModelError as exc:
+        text = str(exc)
+        for key, option in names.items():
+            if text.startswith(key + ":"):
+                raise ModelError(option + text[len(key):]) from None
+        raise
 
 
 def _verify(args, red, ctrl, config, scales, span):
@@ -457,6 +489,13 @@ def _print_text(name, result, verification, ctrl, model, n_modes) -> None:
     for i, (f, z) in enumerate(zip(result["closed_loop_frequencies_hz"],
                                    result["closed_loop_damping_ratios"]), 1):
         print(f"  reduced closed-loop mode {i}: {f:10.3f} Hz  damping {100 * z:7.4f}%")
+    # The reduced loop's first-mode damping can differ from the full loop's (PPF on
+    # charge: the reduced model has no charge feedthrough), so the full one is printed too.
+    first = result["full_model_first_mode"]
+    print(f"  full-model closed loop, the pole nearest reduced mode 1: "
+          f"{first['full_frequency_hz']:10.3f} Hz  damping "
+          f"{100 * first['full_damping_ratio']:7.4f}% (open loop "
+          f"{100 * result['open_loop_damping_ratios'][0]:.4f}%)")
     m = result["margins"]
     if m is not None:
         print(f"margins at the plant input (reduced model): gain x{shown(m['gain_margin_up'])} "
