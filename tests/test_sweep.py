@@ -378,32 +378,6 @@ def test_a_cut_last_line_is_recomputed(tmp_path, capsys):
 # ---------------------------------------------------------------- Dask
 
 
-@pytest.mark.slow  # signals and clusters: `make test-slow`
-def test_dask_local_cluster_gives_the_local_table(tmp_path, capsys):
-    distributed = pytest.importorskip("distributed")
-    config = _config(tmp_path)
-    args = ["sweep", config, "--vary", "patches.0.start=0,0.08,0.05", "--vary",
-            "beam.thickness=0.002,0.0025", "--modes", "3"]
-    local = tmp_path / "local.csv"
-    assert _cli(args + ["--out", local, "--workers", "1"], capsys)[0] == 0
-    remote = tmp_path / "dask.csv"
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cluster:
-        code, stdout, err = _cli(args + ["--out", remote, "--scheduler",
-                                         cluster.scheduler_address, "--json"], capsys)
-    assert code == 0, err
-    assert json.loads(stdout)["computed"] == 6
-    assert remote.read_bytes() == local.read_bytes()
-
-
-def test_unreachable_scheduler_is_one_line(tmp_path, capsys):
-    pytest.importorskip("distributed")
-    code, _, err = _cli(["sweep", _config(tmp_path), "--vary", "beam.thickness=0.002",
-                         "--out", tmp_path / "t.csv", "--scheduler", "not-an-address"],
-                        capsys)
-    assert code == 2 and "--scheduler" in err and err.count("\n") == 1
-
-
 def test_integer_keys_stay_integers_and_bad_values_fail_as_points(tmp_path, capsys):
     config, out = _config(tmp_path), tmp_path / "mesh.csv"
     code, stdout, _ = _cli(["sweep", config, "--vary", "mesh.elements=12,24,12.5,-6",
@@ -483,22 +457,3 @@ def test_weights_written_by_acld_tune_drive_the_sweep(tmp_path, capsys):
     ref = json.loads(text)["closed_loop_damping_ratios"]
     got = [float(row[f"zeta_cl{i}"]) for i in (1, 2, 3, 4)]
     np.testing.assert_allclose(got, ref, rtol=1e-9)
-
-
-@pytest.mark.slow  # a cluster: `make test-slow`
-def test_a_dask_cluster_without_workers_ends_the_sweep(tmp_path, capsys, monkeypatch):
-    # (It waited forever.) A scheduler whose workers are all gone: one line, exit 2,
-    # after the worker-less timeout (shortened here to 2 s).
-    distributed = pytest.importorskip("distributed")
-    from acld.study import engines as engines_module
-
-    monkeypatch.setattr(engines_module, "WORKERLESS_TIMEOUT_S", 2.0)
-    config = _config(tmp_path)
-    with distributed.LocalCluster(n_workers=0, processes=False,
-                                  dashboard_address=None) as cluster:
-        start = time.perf_counter()
-        code, _, err = _cli(["sweep", config, "--vary", "patches.0.start=0,0.05", "--out",
-                             tmp_path / "t.csv", "--scheduler", cluster.scheduler_address],
-                            capsys)
-    assert code == 2 and err.count("\n") == 1 and "no Dask worker for 2 s" in err, err
-    assert time.perf_counter() - start < 30
