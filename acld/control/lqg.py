@@ -77,7 +77,8 @@ from acld.control.lqr import METHODS, default_method, design_lqr, diagonal_weigh
 from acld.control.margins import (Margins, lqg_margins, stability_margins,  # noqa: F401
                                   state_feedback_margins)
 from acld.errors import ModelError, NumericalError
-from acld.reduce.models import TIP_DISPLACEMENT, TIP_VELOCITY, ReducedModel
+from acld.reduce.models import (TIP_DISPLACEMENT, TIP_VELOCITY, ReducedModel,
+                                named_statespace)
 
 #: Measured output -> row of the models' ``C``.
 SENSORS = {"tip_displacement": TIP_DISPLACEMENT, "tip_velocity": TIP_VELOCITY}
@@ -306,15 +307,8 @@ class LQGController:
         ModelError
             If python-control is not installed.
         """
-        try:
-            import control
-        except ImportError:
-            raise ModelError("to_control: python-control is not installed "
-                             "(pip install 'acld[control]')") from None
-        # python-control refuses '.' in names (as ReducedModel.to_control).
-        return control.ss(self.a, self.b, self.c, self.d,
-                          inputs=[n.replace(".", "p") for n in self.input_names],
-                          outputs=list(self.output_names), states=list(self.state_names))
+        return named_statespace(self.a, self.b, self.c, self.d, self.input_names,
+                                self.output_names, self.state_names)
 
 
 def rolloff_filter(corner_rad_s: float, order: int = ROLLOFF_ORDER):

@@ -358,22 +358,46 @@ class ReducedModel(_InputRoles):
         ModelError
             If python-control is not installed.
         """
-        try:
-            import control
-        except ImportError:
-            raise ModelError("to_control: python-control is not installed "
-                             "(pip install 'acld[control]')") from None
-        # Names carry the units, "charge_0 (C)": python-control has no unit field. It
-        # refuses "." in signal names: a position's decimal point becomes "p".
-        return control.ss(self.a, self.b, self.c, self.d, inputs=list(self.input_names),
-                          outputs=[n.replace(".", "p") for n in self.output_names],
-                          states=list(self.state_names))
+        # Names carry the units, "charge_0 (C)": python-control has no unit field.
+        return named_statespace(self.a, self.b, self.c, self.d, self.input_names,
+                                self.output_names, self.state_names)
 
 
 #: Accepted sample rates (Hz), inclusive: ``dt`` from 1e-9 s to 1000 s. Beyond these the
 #: sampled model is meaningless in float64: at 1e300 Hz ``A_d`` rounds to ``I`` exactly, at
 #: 1e-300 Hz ``expm`` overflows; any real-time target lies between.
 SAMPLE_RATE_RANGE_HZ = (1e-3, 1e9)
+
+
+def named_statespace(a, b, c, d, inputs, outputs, states):
+    """A python-control ``StateSpace`` with named signals and states.
+
+    python-control refuses ``"."`` in a signal name, so a position's decimal point is
+    written ``"p"`` in the inputs' and outputs' names (``"strain@0p1 (m/m)"``).
+
+    Parameters
+    ----------
+    a, b, c, d : numpy.ndarray
+        The state-space matrices.
+    inputs, outputs, states : sequence of str
+        The names.
+
+    Returns
+    -------
+    control.StateSpace
+
+    Raises
+    ------
+    ModelError
+        If python-control is not installed.
+    """
+    try:
+        import control
+    except ImportError:
+        raise ModelError("to_control: python-control is not installed "
+                         "(pip install 'acld[control]')") from None
+    return control.ss(a, b, c, d, inputs=[n.replace(".", "p") for n in inputs],
+                      outputs=[n.replace(".", "p") for n in outputs], states=list(states))
 
 
 def sample_period(sample_rate_hz) -> float:
