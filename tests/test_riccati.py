@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import acld
-from acld.control import riccati
+from acld.control import care_solvers, riccati, riccati_check
 from acld.control.lqr import lqr
 from acld.errors import NumericalError
 from tests import carex
@@ -305,20 +305,100 @@ def test_auto_names_every_solver_that_refused():
 
 @pytest.mark.slow
 @pytest.mark.skipif(not riccati.slycot_available(), reason="slycot not installed")
-def test_a_200_state_beam_is_refined_from_slicots_basis():
-    # Structure 1, 200 elements, 100 modes: SLICOT's raw answer is 6e-4 off (what
+@pytest.mark.parametrize("q_scale", [1.0, 10.0])
+def test_a_200_state_beam_is_refined_from_slicots_basis(q_scale):
+    # Structure 1, 200 elements, 100 modes: SLICOT's raw answer is 3e-4..1e-3 off (what
     # python-control returns); its Hamiltonian basis cannot prove figures there (a
-    # lightly damped mode makes ||Omega^-1|| ~ 1.4e3, times the basis' 3.7e-3 mismatch),
+    # lightly damped mode makes ||Omega^-1|| ~ 1.4e3, times the basis' 3.6e-3 mismatch),
     # so it only guides the refinement and the proof is made in the closed loop's own
-    # basis. Reference: SciPy's answer refined in its own bases.
+    # basis. With Q = 10 I the basis is 100 times further off (mismatch 0.3): its chord
+    # steps leave the answer at 3e-8, Newton steps in the closed loop's basis finish it
+    # (this used to end in a refusal and SciPy's 4x slower solve). Reference: SciPy's
+    # answer refined in its own bases; the two proven error bounds must cover the
+    # difference.
     cfg = dataclasses.replace(acld.paper_config("structure1"), elements=200)
     model = acld.reduce_model(cfg, n_modes=100).reduced
     a, b = model.a, model.control_input_matrix()
-    q, r = np.eye(200), 0.01 * np.eye(1)
+    q, r = q_scale * np.eye(200), 0.01 * np.eye(1)
     reference = riccati.care(a, b, q, r, "scipy")
     assert _relative(riccati.solve_care(a, b, q, r, "slycot"), reference.x) > 1e-5
     solution = riccati.care(a, b, q, r, "slycot")
-    assert solution.newton_steps >= 2 and solution.forward_error <= 1e-13
-    assert _relative(solution.x, reference.x) <= 1e-13
+    assert solution.newton_steps >= 2 and solution.forward_error <= 1e-11
+    assert _relative(solution.x, reference.x) <= (solution.forward_error
+                                                  + reference.forward_error)
     lam = np.sort_complex(np.linalg.eigvals(a - b @ solution.gain))
     np.testing.assert_allclose(np.sort_complex(solution.poles), lam, rtol=1e-9)
+
+
+def _quasi_triangular(n, seed, pairs_at):
+    """A stable real quasi-triangular ``T`` with 2x2 blocks (complex pairs) in rows
+    ``(i, i + 1)`` for ``i`` in ``pairs_at`` and a full upper part."""
+    rng = np.random.default_rng(seed)
+    # (The upper part scaled so that Omega stays well conditioned: a full standard
+    # normal one makes it 1e13 at n = 130, and any two solvers then differ by 1e-9.)
+    t = np.triu(rng.standard_normal((n, n))) / np.sqrt(n)
+    np.fill_diagonal(t, -rng.uniform(0.5, 3.0, n))
+    for i in pairs_at:
+        re, im = -rng.uniform(0.1, 2.0), rng.uniform(1.0, 50.0)
+        t[i:i + 2, i:i + 2] = [[re, im * 2.0], [-im / 2.0, re]]
+    return t
+
+
+@pytest.mark.parametrize("n, leaf", [(61, riccati_check.LYAPUNOV_LEAF),
+                                     (130, riccati_check.LYAPUNOV_LEAF), (37, 4)])
+def test_the_lyapunov_solve_by_halves_matches_scipys(n, leaf, monkeypatch):
+    # The split (n // 2) falls inside a 2x2 block, and with leaf 4 every level of the
+    # recursion meets blocks. Reference: SciPy's solve_continuous_lyapunov (its own
+    # Schur form and Bartels-Stewart on the whole matrix); both are backward stable, so
+    # they agree to about kappa * eps (kappa ~ 1e2 here).
+    monkeypatch.setattr(riccati_check, "LYAPUNOV_LEAF", leaf)
+    import scipy.linalg as sla
+
+    t = _quasi_triangular(n, n, [n // 2 - 1] + list(range(1, n // 2 - 3, 5))
+                          + list(range(n // 2 + 2, n - 1, 7)))
+    assert t[n // 2, n // 2 - 1] != 0  # (the block the split must not cut)
+    c = np.random.default_rng(1).standard_normal((n, n))
+    c = c + c.T
+    for adjoint, reference in ((False, sla.solve_continuous_lyapunov(t.T, c)),
+                               (True, sla.solve_continuous_lyapunov(t, c))):
+        y = riccati_check._lyapunov_schur(t, c, adjoint)
+        assert np.linalg.norm(y - reference) <= 1e-11 * np.linalg.norm(reference)
+        assert np.linalg.norm(y - y.T) <= 1e-12 * np.linalg.norm(y)  # (symmetric)
+
+
+@pytest.mark.parametrize("r", [np.diag([0.01, 4.0]), np.array([[2.0, 0.7], [0.7, 0.5]])])
+def test_the_input_weight_is_b_r_inverse_b_transpose(r):
+    # Reference: the definition, with R's inverse computed here.
+    b = np.random.default_rng(2).standard_normal((6, 2))
+    g = care_solvers.input_weight(b, r)
+    np.testing.assert_allclose(g, b @ np.linalg.inv(r) @ b.T, rtol=1e-13, atol=1e-13)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_pole_bound_is_the_smallest_sum_of_two_poles(seed):
+    # 1 / min |l_i + l_j| over every pair, the O(n^2) way, written here; the closed loops
+    # mix real poles and complex pairs (a real matrix).
+    rng = np.random.default_rng(seed)
+    a = rng.standard_normal((12, 12)) - 4.0 * np.eye(12)
+    basis = riccati_check._Basis.schur(a, np.eye(12))
+    lam = np.linalg.eigvals(a)
+    assert lam.real.max() < 0 and np.abs(lam.imag).max() > 0
+    smallest = min(abs(li + lj) for li in lam for lj in lam)
+    assert basis.pole_bound == pytest.approx(1.0 / smallest, rel=1e-12)
+
+
+@pytest.mark.skipif(not riccati.slycot_available(), reason="slycot not installed")
+def test_the_hamiltonian_basis_measures_its_own_mismatch(beam_40_states):
+    # T is quasi-triangular with S11's blocks, the mismatch bounds ||A_cl - Z T Z^T||
+    # (computed here), and T's block eigenvalues are the closed loop's (numpy's eigvals).
+    a, b, q, r = beam_40_states
+    x, hint = riccati.solve_care_slycot(a, b, q, r, schur=True)
+    x = 0.5 * (x + x.T)
+    check = riccati._Check(a, b, q, r, riccati._Norms(a, b, q, r), x, hint=hint)
+    z, t, n = check.basis.z, check.basis.t, x.shape[0]
+    assert np.count_nonzero(np.tril(t, -2)) == 0
+    assert np.array_equal(np.diagonal(t, -1) != 0, np.diagonal(hint[0][:n, :n], -1) != 0)
+    assert np.linalg.norm(check.a_cl - z @ t @ z.T) <= check.basis.mismatch
+    np.testing.assert_allclose(np.sort_complex(check.poles()),
+                               np.sort_complex(np.linalg.eigvals(check.a_cl)),
+                               rtol=0, atol=1e-12 * np.abs(check.poles()).max())

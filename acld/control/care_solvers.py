@@ -72,6 +72,27 @@ def gain(r, b, x) -> np.ndarray:
     return np.linalg.solve(r, btx)
 
 
+def input_weight(b, r) -> np.ndarray:
+    """``G = B R^-1 B^T`` as ``W W^T``, ``W = B L^-T`` with ``R = L L^T`` (Cholesky; a
+    division where ``R`` is diagonal): what SLICOT's ``SB02MT`` computes, without its
+    wrapper's cost (a tenth of the whole LQR at 8 states).
+
+    Parameters
+    ----------
+    b, r : numpy.ndarray
+        ``(n, m)`` and ``(m, m)``, ``R`` symmetric positive definite.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, n)
+    """
+    if is_diagonal(r):
+        w = b / np.sqrt(np.diagonal(r))
+    else:
+        w = sla.solve_triangular(np.linalg.cholesky(r), b.T, lower=True).T
+    return w @ w.T
+
+
 def _uncontrollable_unstable(a, b) -> list[complex]:
     """Eigenvalues with Re >= 0 that fail the PBH rank test."""
     lam = np.linalg.eigvals(a)
@@ -147,13 +168,13 @@ def _slicot():
     """SLICOT's CARE routines and error (imported once: an import statement costs a few
     microseconds even when the module is loaded, a tenth of SB02MD's time at 8 states)."""
     try:
-        from slycot import sb02md, sb02mt
+        from slycot import sb02md
     except ImportError:
         raise ModelError("method: 'slycot' needs the optional package slycot "
                          "(pip install 'acld[fast]')") from None
     from slycot.exceptions import SlycotError
 
-    return sb02md, sb02mt, SlycotError
+    return sb02md, SlycotError
 
 
 def _fortran(m) -> np.ndarray:
@@ -185,12 +206,12 @@ def solve_care_slycot(a, b, q, r, schur: bool = False):
     NumericalError
         Where SLICOT finds no stabilising solution.
     """
-    sb02md, sb02mt, SlycotError = _slicot()
-    n, m = b.shape
+    sb02md, SlycotError = _slicot()
+    n = b.shape[0]
     try:
-        g = sb02mt(n, m, _fortran(b), _fortran(r))[-1]
         # (The workspace SLICOT asks for "optimum performance": slycot's default, its
         # minimum 6n, runs the blocked LAPACK inside unblocked, 12% slower at 200 states.)
+        g = _fortran(input_weight(b, r))
         x, _, w, s, u, _ = sb02md(n, _fortran(a), g, _fortran(q), "C",
                                   ldwork=SB02MD_WORKSPACE * max(n, 1))
     except (SlycotError, ValueError, ArithmeticError) as exc:

@@ -53,7 +53,9 @@ def default_method() -> str:
 
 
 def _matrix(name: str, value, shape: tuple[int, int]) -> np.ndarray:
-    m = np.atleast_2d(np.asarray(value, dtype=float))
+    m = np.asarray(value, dtype=float)
+    if m.ndim != 2:
+        m = np.atleast_2d(m)
     if m.shape != shape:
         raise ModelError(f"{name}: must have shape {shape}, got {m.shape}")
     if not np.isfinite(m).all():
@@ -196,8 +198,8 @@ def lqr(a, b, q, r, method: str | None = "auto") -> LqrResult:
     """
     if method != "auto":
         method = default_method() if method is None else one_of("method", method, METHODS)
-    a = np.atleast_2d(np.asarray(a, dtype=float))
-    n = a.shape[0]
+    a = np.asarray(a, dtype=float)
+    n = a.shape[0] if a.ndim == 2 else 1
     a = _matrix("A", a, (n, n))
     b = np.asarray(b, dtype=float)
     b = b.reshape(n, -1) if b.ndim < 2 else b

@@ -42,7 +42,8 @@ solves are ``trsyl`` on the quasi-triangular ``T``, and Frobenius norms need no
 transformation back. The basis is the closed loop's own (one ``dgees``, which also gives
 the closed-loop eigenvalues), or, to save that decomposition (a quarter of SB02MD's time),
 one already at hand: SLICOT's ordered Schur form of the Hamiltonian gives the closed
-loop's (``A_cl = U11 S11 U11^-1 = Z (R S11 R^-1) Z^T`` with ``U11 = Z R``), and a
+loop's (``A_cl = U11 S11 U11^-1``, so with ``U11 = Z R`` the product ``Z^T A_cl Z`` is
+quasi-triangular up to rounding), and a
 refinement step can stay in the previous candidate's basis (a chord step). The
 difference ``E`` between the closed loop and ``Z T Z^T`` is measured and enters every
 figure by Banach's lemma (``delta = ||Omega_T^-1|| 2 ||E||_2 < 1``: ``||Omega^-1|| <=
@@ -76,7 +77,7 @@ from acld.errors import NumericalError
 
 #: Largest accepted estimate of the relative (Frobenius) error of ``X``.
 FORWARD_TOLERANCE = 1e-8
-#: Most Newton refinement steps.
+#: Most Newton refinement steps (after the guided ones, :data:`GUIDED_STEPS`).
 MAX_NEWTON_STEPS = 4
 #: From this many states on, the verification reuses a Schur form it has (SLICOT's
 #: Hamiltonian's, an earlier candidate's) where that shows the figures; below, where a
@@ -201,14 +202,16 @@ def _verify(a, b, q, r, x, solver, tolerance, hint=None) -> RiccatiSolution:
             first = guided[1]
         if guided is None or not check.stable:
             check, first = _Check(a, b, q, r, norms, x), 0
-    for step in range(first, MAX_NEWTON_STEPS + 1):
+    # (Steps after the guided ones have their own budget: a poor borrowed basis leaves
+    # a start Newton steps in the closed loop's own basis finish.)
+    for step in range(first, first + MAX_NEWTON_STEPS + 1):
         if not check.stable:
             raise no_stabilising(a, b, f"{solver}: closed loop not stable, max Re(E) = "
                                        f"{check.poles().real.max():.4g}")
         if check.accepted(tolerance):
             return RiccatiSolution(check.x, check.gain, check.poles(), check.backward_error,
                                    check.forward_error, check.condition, step, solver)
-        if step == MAX_NEWTON_STEPS:
+        if step == first + MAX_NEWTON_STEPS:
             break
         candidate = _refine(a, b, q, r, norms, check)
         if candidate is None:
@@ -234,6 +237,8 @@ def _guided(a, b, q, r, norms, x, basis: _Basis, tolerance: float):
                        if norms.g_two > 0 and x_norm > 0 else tolerance)
     previous, steps = math.inf, 0
     while steps < GUIDED_STEPS:
+        # (The residual in the original coordinates: in Z's, A~ = Z^T A Z is a
+        # perturbed equation, whose solution an ill-conditioned CARE moves by 1e-7.)
         _, res = _residual(a, b, q, r, norms, x)
         d = z @ _lyapunov_schur(t, -(z.T @ res @ z)) @ z.T
         size = _fro(d) / x_norm

@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 import scipy.linalg as sla
-from scipy.linalg.blas import dtrmm, dtrsm
+from scipy.linalg.blas import ddot
 from scipy.linalg.lapack import dgees, dgeqrf, dorgqr, dtrsyl
 
 from acld.control.care_solvers import is_diagonal
@@ -20,23 +20,57 @@ BACKWARD_TOLERANCE = 1e-10
 
 
 def _fro(m: np.ndarray) -> float:
-    flat = m.ravel()
-    return math.sqrt(flat @ flat)
+    flat = m.ravel(order="K")  # (no copy for either memory order)
+    return math.sqrt(ddot(flat, flat))
 
 
 def _no_select(*_):  # dgees needs a selection callback even when it does not sort
     return 0
 
 
-def _lyapunov_schur(t: np.ndarray, c: np.ndarray, adjoint: bool = False) -> np.ndarray:
-    """``Y`` with ``T^T Y + Y T = C`` (``T Y + Y T^T = C`` if ``adjoint``), ``T``
+#: Largest order solved by one ``trsyl``; above, :func:`_lyapunov_schur` splits in two.
+LYAPUNOV_LEAF = 48
+
+
+def _sylvester(t1, t2, c, adjoint: bool) -> np.ndarray:
+    """``Y`` with ``T1^T Y + Y T2 = C`` (``T1 Y + Y T2^T = C`` if ``adjoint``), both
     quasi-triangular (LAPACK ``trsyl``, which scales the right side to avoid overflow)."""
-    y, scale, info = dtrsyl(t, t, c, trana="N" if adjoint else "T",
+    y, scale, info = dtrsyl(t1, t2, c, trana="N" if adjoint else "T",
                             tranb="T" if adjoint else "N")
     if info < 0 or not scale > 0:
         raise NumericalError(f"Riccati: Lyapunov solve failed (trsyl info {info}, "
                              f"scale {scale:.3g})")
     return y if scale == 1.0 else y / scale
+
+
+def _lyapunov_schur(t: np.ndarray, c: np.ndarray, adjoint: bool = False) -> np.ndarray:
+    """``Y`` with ``T^T Y + Y T = C`` (``T Y + Y T^T = C`` if ``adjoint``), ``T``
+    quasi-triangular, ``C`` symmetric (so is ``Y``: only its upper blocks are read).
+
+    Bartels-Stewart by halves: split ``T`` between two diagonal blocks, solve the
+    leading (trailing, for the adjoint) half, the off-diagonal block as a Sylvester
+    equation, then the other half with the coupling moved to its right side. Symmetry
+    saves a quarter of the work at each level, and the coupling is matrix products:
+    at 200 states 0.6 of one ``trsyl`` (LAPACK's is unblocked), the same result to
+    rounding."""
+    n = t.shape[0]
+    if n <= LYAPUNOV_LEAF:
+        return _sylvester(t, t, c, adjoint)
+    k = n // 2 + (t[n // 2, n // 2 - 1] != 0)  # (not through a 2x2 block)
+    t11, t12, t22 = t[:k, :k], t[:k, k:], t[k:, k:]
+    if adjoint:  # T11 Y11 + T12 Y21 + Y11 T11^T + Y12 T12^T = C11, ...
+        y22 = _lyapunov_schur(t22, c[k:, k:], True)
+        y12 = _sylvester(t11, t22, c[:k, k:] - t12 @ y22, True)
+        w = t12 @ y12.T
+        y11 = _lyapunov_schur(t11, c[:k, :k] - w - w.T, True)
+    else:  # T11^T Y11 + Y11 T11 = C11, T11^T Y12 + Y12 T22 = C12 - Y11 T12, ...
+        y11 = _lyapunov_schur(t11, c[:k, :k])
+        y12 = _sylvester(t11, t22, c[:k, k:] - y11 @ t12, False)
+        w = t12.T @ y12
+        y22 = _lyapunov_schur(t22, c[k:, k:] - w - w.T)
+    y = np.empty_like(c, dtype=float)
+    y[:k, :k], y[:k, k:], y[k:, :k], y[k:, k:] = y11, y12, y12.T, y22
+    return y
 
 
 class _Norms:
@@ -67,6 +101,15 @@ def _block_eigenvalues(s: np.ndarray) -> np.ndarray:
     return d
 
 
+def _block_upper(m: np.ndarray, like: np.ndarray) -> np.ndarray:
+    """``M`` above the diagonal blocks of the quasi-triangular ``like`` (its 1x1 and 2x2
+    blocks included), zero below."""
+    t = np.triu(m)
+    blocks = np.flatnonzero(np.diagonal(like, -1))  # (a 2x2 block in rows i, i + 1)
+    t[blocks + 1, blocks] = m[blocks + 1, blocks]
+    return t
+
+
 class _Basis:
     """An orthogonal ``Z`` and a quasi-triangular ``T`` with ``A_cl(X0) = Z T Z^T + E``,
     ``||E||_F <= mismatch``: the real Schur basis every Lyapunov solve happens in."""
@@ -84,7 +127,12 @@ class _Basis:
         """``1 / min |lambda_i + lambda_j|`` over ``T``'s eigenvalues (Omega_T's): a lower
         bound of ``||Omega_T^-1||``."""
         if self._pole_bound is None:
-            smallest = float(np.abs(np.add.outer(self.poles, self.poles)).min())
+            poles, largest = self.poles, self.poles.real.max()
+            # With every Re < 0, |l_i + l_j| >= |Re l_i| + |Re l_j|, and a real matrix's
+            # poles come in conjugate pairs (l + conj(l) = 2 Re l): the minimum is twice
+            # the smallest |Re|, found in O(n) instead of O(n^2).
+            smallest = -2.0 * largest if largest < 0 else \
+                float(np.abs(np.add.outer(poles, poles)).min())
             self._pole_bound = 1.0 / smallest if smallest > 0 else math.inf
         return self._pole_bound
 
@@ -99,27 +147,28 @@ class _Basis:
 
     @classmethod
     def hamiltonian(cls, a_cl, x, hint) -> _Basis:
-        """The closed loop's Schur form from SLICOT's ordered Schur form ``S`` of the
+        """The closed loop's Schur basis from SLICOT's ordered Schur form ``S`` of the
         Hamiltonian with vectors ``U``: ``A U11 - G U21 = U11 S11`` gives
-        ``A_cl = U11 S11 U11^-1 = Z (R S11 R^-1) Z^T`` with ``U11 = Z R`` (QR), and
-        ``R S11 R^-1`` is quasi-triangular with ``S11``'s blocks: a QR factorisation and
-        two triangular products instead of a Schur decomposition. ``mismatch`` is
-        measured, not assumed."""
+        ``A_cl = U11 S11 U11^-1 = Z (R S11 R^-1) Z^T`` with ``U11 = Z R`` (QR), so
+        ``M = Z^T A_cl Z`` is quasi-triangular with ``S11``'s blocks, up to rounding:
+        ``T`` is ``M`` above its blocks, the part below is the ``mismatch``, measured, not
+        assumed. A QR factorisation and two products instead of a Schur decomposition.
+        (``T = R S11 R^-1`` itself would carry ``U11``'s condition number into all of
+        ``T``: at 200 states, refinement steps in its basis gain a factor 250 each, in
+        this one 5e4.)"""
         s, u, _ = hint  # (slycot rounds its eigenvalues w to single precision)
         n = x.shape[0]
-        s11 = s[:n, :n]
-        # (LAPACK and BLAS directly: at 40 states NumPy's and SciPy's wrappers cost as
-        # much as the work.)
+        # (LAPACK directly: at 40 states NumPy's and SciPy's wrappers cost as much as
+        # the work.)
         packed, tau, _, info = dgeqrf(u[:n, :n])
         z, _, info_q = dorgqr(packed, tau)
-        rr = np.triu(packed)
-        t = np.triu(dtrsm(1.0, rr, dtrmm(1.0, rr, s11), side=1), -1)  # (R S11) R^-1
-        diagonal = np.arange(n - 1)
-        single = np.diagonal(s11, -1) == 0
-        t[diagonal[single] + 1, diagonal[single]] = 0.0
-        mismatch = _fro(a_cl - z @ t @ z.T)  # (a singular U11 makes it inf or NaN)
+        m = z.T @ (a_cl @ z)
+        t = _block_upper(m, s[:n, :n])
+        # ||A_cl - Z T Z^T|| = ||M - T|| (Z orthogonal), plus the products' rounding.
+        # (A singular U11 makes it inf or NaN.)
+        mismatch = _fro(m - t) + 2 * n * np.finfo(float).eps * _fro(a_cl)
         usable = math.isfinite(mismatch) and not (info or info_q)
-        return cls(x, a_cl, z, t, _block_eigenvalues(s11), mismatch if usable else math.inf,
+        return cls(x, a_cl, z, t, _block_eigenvalues(t), mismatch if usable else math.inf,
                    False)
 
 
@@ -187,8 +236,9 @@ class _Check:
         3x low, far low for a non-normal one, where the power step is not."""
         d, d_norm, t = self.correction, self.d_norm, self.basis.t
         start = d if d_norm > 0 else _lyapunov_schur(t, np.eye(t.shape[0]))
+        # (Omega^-* is linear: ||Omega^-*(S / ||S||)|| = ||Omega^-*(S)|| / ||S||.)
         return max(d_norm / self.residual_norm if d_norm > 0 else 0.0,
-                   _fro(_lyapunov_schur(t, start / _fro(start), adjoint=True)),
+                   _fro(_lyapunov_schur(t, start, adjoint=True)) / _fro(start),
                    self.basis.pole_bound)
 
     def prove(self) -> _Check:
@@ -226,8 +276,8 @@ class _Check:
 
     def poles(self) -> np.ndarray:
         """The closed-loop eigenvalues: the basis' where it is this candidate's (its own
-        Schur form's, or the blocks of SLICOT's ``S11``, in double precision: within
-        3e-13 of ``eig(A - B K)`` at 40-200 states), else computed."""
+        Schur form's, or the blocks of ``T`` from SLICOT's Schur vectors: within 3e-14 of
+        ``eig(A - B K)``, relative to the largest, at 40-200 states), else computed."""
         if self.x is self.basis.x0:
             return self.basis.poles
         return np.linalg.eigvals(self.a_cl)
