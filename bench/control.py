@@ -4,7 +4,9 @@ Side by side in one run, interleaved: SciPy's CARE, SLICOT's (``slycot``, where
 installed), python-control's ``lqr`` (where installed) and ``acld.lqr`` (which verifies
 and, where needed, refines its answer) at 8, 40, 80 and 200 states; the
 CasADi objective's value and gradient at 40 states; a CasADi tuning run on a 20-mode
-model; one two-voltage objective evaluation. Every ratio divides two timings of this run.
+model; one two-voltage objective evaluation. Every ratio divides two timings of this run;
+``acld.lqr`` over python-control's also as the median of back-to-back pairs
+(``..._paired_N``, the steadiest on a shared machine), with ``Q`` and ``10 Q``.
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ from acld.control.lqr import lqr, slycot_available
 from acld.control.objectives import evaluate, make_problem
 from acld.control.tune import CasadiObjective, tune_casadi
 
-from .timing import interleaved_minimum, median_seconds
+from .timing import interleaved_minimum, median_seconds, paired_cpu_ratio
 
 #: Element count of the finer structure-1 mesh the 20- and 40-mode models come from.
 FINE_ELEMENTS = 80
@@ -116,9 +118,26 @@ def care_side_by_side(sizes=CARE_SIZES) -> dict:
                                           min_time=0.05 if n < 100 else 0.2)
             results[f"acld_lqr_over_python_control_lqr_cpu_{n}"] = cpu["acld_lqr"] / cpu[
                 "python_control_lqr"]
+            results.update(_paired_lqr_ratios(a, b, q, r, n))
         if n == 40:
             results.update(_casadi_figures(model, fastest, times["scipy"]))
     return results
+
+
+def _paired_lqr_ratios(a, b, q, r, n: int) -> dict:
+    """``acld.lqr`` over python-control's ``lqr``, the median of back-to-back pairs in CPU
+    time (:func:`bench.timing.paired_cpu_ratio`), with the weights of the benchmark and
+    with ``Q`` ten times larger, where SLICOT's answer needs more refinement (the ratio
+    depends on how many steps it needs: ``..._newton_steps_q10_N``)."""
+    import control
+
+    out = {}
+    for label, weight in (("", q), ("_q10", 10.0 * q)):
+        out[f"acld_lqr_newton_steps{label}_{n}"] = lqr(a, b, weight, r).riccati.newton_steps
+        out[f"acld_lqr_over_python_control_lqr_paired{label}_{n}"] = paired_cpu_ratio(
+            lambda: lqr(a, b, weight, r), lambda: control.lqr(a, b, weight, r),
+            pairs=60 if n < 100 else 9)
+    return out
 
 
 def _casadi_figures(model, fastest: float, scipy_care: float) -> dict:

@@ -57,3 +57,31 @@ def interleaved_minimum(fns: dict[str, Callable[[], object]], repeat: int = 7,
         for name, fn in fns.items():
             best[name] = min(best[name], _samples(fn, 1, min_time)[0])
     return best
+
+
+def paired_cpu_ratio(numerator: Callable[[], object], denominator: Callable[[], object],
+                     pairs: int = 60, min_time: float = 0.01) -> float:
+    """Median, over ``pairs`` back-to-back pairs of runs, of the CPU time of
+    ``numerator()`` over ``denominator()``'s (each run repeats its function until
+    about ``min_time`` has passed, the same count for both). A pair shares the machine's
+    state of the moment (another session's load, the caches both find), so on a shared
+    machine the median ratio is steadier than a ratio of two minima: 8 states, three
+    runs, 1.29-1.30 where the minima gave 1.24-1.39."""
+    count = 1
+    while True:
+        start = time.process_time()
+        for _ in range(count):
+            denominator()
+        if time.process_time() - start >= min_time:
+            break
+        count *= 2
+    ratios = []
+    for _ in range(pairs):
+        start = time.process_time()
+        for _ in range(count):
+            denominator()
+        middle = time.process_time()
+        for _ in range(count):
+            numerator()
+        ratios.append((time.process_time() - middle) / (middle - start))
+    return statistics.median(ratios)

@@ -166,6 +166,27 @@ def test_invalid_weights(q, r, match):
         lqr(-np.eye(2), np.ones((2, 1)), q, r)
 
 
+@pytest.mark.parametrize("name", ["A", "B", "Q", "R"])
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_a_non_finite_matrix_is_named(name, bad):
+    args = {"A": -np.eye(2), "B": np.ones((2, 1)), "Q": np.eye(2), "R": np.eye(1)}
+    args[name] = args[name].copy()
+    args[name][-1, -1] = bad
+    with pytest.raises(acld.ModelError, match=f"{name}: must be finite"):
+        lqr(args["A"], args["B"], args["Q"], args["R"])
+
+
+@pytest.mark.parametrize("m", [np.full((3, 3), 1e200), np.zeros((0, 0)), np.eye(4)[:, ::2],
+                               np.array([[1.0, np.nan]]), np.array([[-np.inf]]),
+                               np.asfortranarray(np.arange(6.0).reshape(2, 3))])
+def test_the_finiteness_check_agrees_with_numpys(m):
+    # Reference: numpy.isfinite entry by entry (the check's shortcut, a sum of squares,
+    # overflows for 1e200 and must then look at the entries).
+    from acld.control.lqr import _finite
+
+    assert _finite(m) == bool(np.isfinite(m).all())
+
+
 def test_unknown_method():
     with pytest.raises(acld.ModelError, match="method: unknown 'newton'"):
         lqr(-np.eye(2), np.ones((2, 1)), np.eye(2), [[1.0]], method="newton")

@@ -402,3 +402,20 @@ def test_the_hamiltonian_basis_measures_its_own_mismatch(beam_40_states):
     np.testing.assert_allclose(np.sort_complex(check.poles()),
                                np.sort_complex(np.linalg.eigvals(check.a_cl)),
                                rtol=0, atol=1e-12 * np.abs(check.poles()).max())
+
+
+@pytest.mark.skipif(not riccati.slycot_available(), reason="slycot not installed")
+@pytest.mark.parametrize("order", ["C", "F"])
+def test_slicot_leaves_the_callers_matrices_alone(order):
+    # SB02MD overwrites Q with X and works in A: the wrapper must give it copies (or
+    # let f2py make them), whatever the memory order. Reference: the CARE's residual
+    # written here.
+    rng = np.random.default_rng(3)
+    a, b = rng.standard_normal((6, 6)), rng.standard_normal((6, 2))
+    q, r = np.eye(6), np.diag([1.0, 2.0])
+    given = [np.array(m, order=order) for m in (a, b, q, r)]
+    kept = [m.copy() for m in given]
+    x = riccati.solve_care_slycot(*given)
+    assert all(np.array_equal(m, k) for m, k in zip(given, kept))
+    res = a.T @ x + x @ a - x @ b @ np.linalg.solve(r, b.T) @ x + q
+    assert np.abs(res).max() <= 1e-12 * np.abs(x).max() * np.abs(a).max()

@@ -178,7 +178,7 @@ def _slicot():
 
 
 def _fortran(m) -> np.ndarray:
-    # SB02MT/SB02MD overwrite their Fortran-ordered arguments: give them copies.
+    # SB02MD overwrites its Fortran-ordered arguments: give them copies.
     return np.array(m, dtype=float, order="F")
 
 
@@ -211,8 +211,10 @@ def solve_care_slycot(a, b, q, r, schur: bool = False):
     try:
         # (The workspace SLICOT asks for "optimum performance": slycot's default, its
         # minimum 6n, runs the blocked LAPACK inside unblocked, 12% slower at 200 states.)
-        g = _fortran(input_weight(b, r))
-        x, _, w, s, u, _ = sb02md(n, _fortran(a), g, _fortran(q), "C",
+        # (The wrapper copies A itself; G is read, and symmetric: its transpose is the
+        # Fortran-ordered array without a copy. Q is overwritten by X: a copy.)
+        g = input_weight(b, r).T
+        x, _, w, s, u, _ = sb02md(n, a, g, _fortran(q), "C",
                                   ldwork=SB02MD_WORKSPACE * max(n, 1))
     except (SlycotError, ValueError, ArithmeticError) as exc:
         text = " ".join(str(exc).split()).rstrip(" ;.")

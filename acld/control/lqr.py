@@ -29,7 +29,10 @@ refused with those figures where it cannot be shown accurate to
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from scipy.linalg.blas import ddot
 
 from acld.checks import one_of
 from acld.control.adjoints import (CARE_FUNCTION_SOLVERS, care_function,  # noqa: F401
@@ -52,23 +55,41 @@ def default_method() -> str:
     return "auto"
 
 
+def _finite(m: np.ndarray) -> bool:
+    # (A finite sum of squares proves every entry finite at a third of isfinite's cost;
+    # an overflowing one, entries above 1e154, is decided entry by entry.)
+    flat = m.ravel(order="K")
+    return not flat.size or math.isfinite(ddot(flat, flat)) or bool(np.isfinite(m).all())
+
+
 def _matrix(name: str, value, shape: tuple[int, int]) -> np.ndarray:
     m = np.asarray(value, dtype=float)
     if m.ndim != 2:
         m = np.atleast_2d(m)
     if m.shape != shape:
         raise ModelError(f"{name}: must have shape {shape}, got {m.shape}")
-    if not np.isfinite(m).all():
+    if not _finite(m):
         raise ModelError(f"{name}: must be finite")
     return m
 
 
-def _smallest_eigenvalue(m: np.ndarray, diagonal: bool) -> float:
-    if m.shape == (1, 1):
-        return float(m[0, 0])
-    if diagonal:
-        return float(np.diagonal(m).min())
-    return float(np.linalg.eigvalsh(m).min())
+def _check_weight(name: str, m: np.ndarray) -> None:
+    """``Q`` symmetric positive semi-definite, ``R`` symmetric positive definite."""
+    d = m.diagonal()
+    # (A diagonal weight, the common case, is symmetric and needs no eigen-solve.)
+    if m.shape[0] == 1 or np.count_nonzero(m) == np.count_nonzero(d):
+        smallest = float(d.min())
+    else:
+        if not np.array_equal(m, m.T) and \
+                np.max(np.abs(m - m.T)) > 1e-12 * max(np.max(np.abs(m)), 1e-300):
+            raise ModelError(f"{name}: must be symmetric")
+        smallest = float(np.linalg.eigvalsh(m).min())
+    if name == "Q" and smallest < 0 and smallest < -1e-12 * max(np.max(np.abs(m)), 1e-300):
+        raise ModelError(f"Q: must be positive semi-definite (smallest eigenvalue "
+                         f"{smallest:.3g})")
+    if name == "R" and smallest <= 0:
+        raise ModelError(f"R: must be positive definite (smallest eigenvalue "
+                         f"{smallest:.3g})")
 
 
 def validate_weights(q, r, n_states: int, n_inputs: int) -> tuple[np.ndarray, np.ndarray]:
@@ -93,20 +114,8 @@ def validate_weights(q, r, n_states: int, n_inputs: int) -> tuple[np.ndarray, np
     """
     q = _matrix("Q", q, (n_states, n_states))
     r = _matrix("R", r, (n_inputs, n_inputs))
-    for name, m in (("Q", q), ("R", r)):
-        # (A diagonal weight, the common case, is symmetric and needs no eigen-solve.)
-        diagonal = is_diagonal(m)
-        if not diagonal and not np.array_equal(m, m.T) and \
-                np.max(np.abs(m - m.T)) > 1e-12 * max(np.max(np.abs(m)), 1e-300):
-            raise ModelError(f"{name}: must be symmetric")
-        smallest = _smallest_eigenvalue(m, diagonal)
-        if name == "Q" and smallest < 0 and \
-                smallest < -1e-12 * max(np.max(np.abs(q)), 1e-300):
-            raise ModelError(f"Q: must be positive semi-definite (smallest eigenvalue "
-                             f"{smallest:.3g})")
-        if name == "R" and smallest <= 0:
-            raise ModelError(f"R: must be positive definite (smallest eigenvalue "
-                             f"{smallest:.3g})")
+    _check_weight("Q", q)
+    _check_weight("R", r)
     return q, r
 
 

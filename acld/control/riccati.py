@@ -155,13 +155,17 @@ def verify_care(a, b, q, r, x, solver: str = "scipy",
         ``tolerance`` after refinement; the message gives the figures.
     """
     x = np.asarray(x, dtype=float)
-    with np.errstate(all="ignore"):  # overflow shows as a non-finite figure, refused
-        try:
+    try:
+        if _moderate(a, b, q, r, x):  # (NumPy's errstate costs 5% of an 8-state LQR)
             return _verify(a, b, q, r, x, solver, tolerance, hint)
-        except NumericalError:
+        with np.errstate(all="ignore"):  # overflow shows as a non-finite figure, refused
+            return _verify(a, b, q, r, x, solver, tolerance, hint)
+    except NumericalError:
+        with np.errstate(all="ignore"):
             scale = _balancing(a, b, r, x)
-            if scale is None:
-                raise
+        if scale is None:
+            raise
+    with np.errstate(all="ignore"):
         # Retried on the same equation in the balanced states x' = x / scale: A' = S^-1 A S,
         # B' = S^-1 B, Q' = S Q S, X' = S X S. A badly scaled closed loop (a roll-off
         # filter's states beside scaled modal ones) has eigenvalues its unbalanced Schur
@@ -173,6 +177,17 @@ def verify_care(a, b, q, r, x, solver: str = "scipy",
     inverse = 1.0 / scale
     return dataclasses.replace(solution, x=solution.x * np.outer(inverse, inverse),
                                gain=solution.gain * inverse[None, :])
+
+
+def _moderate(a, b, q, r, x) -> bool:
+    """Whether no step of :func:`_verify` can overflow or divide by zero: every norm
+    below 1e30 and ``R`` diagonal with entries above 1e-30 bound each product of the
+    verification far below the largest float (four factors: 1e120 times ``n^2``, and the
+    Lyapunov solves scale their right sides themselves), so NumPy has nothing to warn of
+    and its warnings need not be silenced. (NaN fails every comparison.)"""
+    if max(_fro(a), _fro(b), _fro(q), _fro(x)) < 1e30 and is_diagonal(r):
+        return bool(r.diagonal().min() > 1e-30)
+    return False
 
 
 def _balancing(a, b, r, x) -> np.ndarray | None:

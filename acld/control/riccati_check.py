@@ -21,7 +21,7 @@ BACKWARD_TOLERANCE = 1e-10
 
 def _fro(m: np.ndarray) -> float:
     flat = m.ravel(order="K")  # (no copy for either memory order)
-    return math.sqrt(ddot(flat, flat))
+    return math.sqrt(ddot(flat, flat)) if flat.size else 0.0
 
 
 def _no_select(*_):  # dgees needs a selection callback even when it does not sort
@@ -78,7 +78,9 @@ class _Norms:
 
     def __init__(self, a, b, q, r):
         diagonal = is_diagonal(r)
-        self.r_diagonal = r.diagonal().reshape(-1, 1) if diagonal else None
+        # (K = R^-1 B^T X by a division, R's diagonal as a column.)
+        self.r_diagonal = (r if r.shape[0] == 1 else r.diagonal().reshape(-1, 1)) \
+            if diagonal else None
         self.a, self.q = _fro(a), _fro(q)
         if b.shape[1] == 1:  # G = b b^T / r: both norms are b^T b / r
             self.g = self.g_two = float(b[:, 0] @ b[:, 0]) / float(r[0, 0])
@@ -118,7 +120,8 @@ class _Basis:
         self.x0, self.a_cl0, self.z, self.t, self.poles = x0, a_cl0, z, t, poles
         self.mismatch = mismatch
         self.own = own  # poles: A_cl(X0)'s own (dgees), else the Hamiltonian's
-        self.stable = bool(poles.real.max() < 0) and math.isfinite(mismatch)
+        self.largest = float(poles.real.max())  # (the largest real part)
+        self.stable = self.largest < 0 and math.isfinite(mismatch)
         self.inv_norm = None  # ||Omega_T^-1||, estimated by the first check in this basis
         self._pole_bound = None
 
@@ -127,7 +130,7 @@ class _Basis:
         """``1 / min |lambda_i + lambda_j|`` over ``T``'s eigenvalues (Omega_T's): a lower
         bound of ``||Omega_T^-1||``."""
         if self._pole_bound is None:
-            poles, largest = self.poles, self.poles.real.max()
+            poles, largest = self.poles, self.largest
             # With every Re < 0, |l_i + l_j| >= |Re l_i| + |Re l_j|, and a real matrix's
             # poles come in conjugate pairs (l + conj(l) = 2 Re l): the minimum is twice
             # the smallest |Re|, found in O(n) instead of O(n^2).
@@ -177,7 +180,10 @@ def _residual(a, b, q, r, norms, x) -> tuple[np.ndarray, np.ndarray]:
     btx = b.T @ x
     k = btx / norms.r_diagonal if norms.r_diagonal is not None else np.linalg.solve(r, btx)
     xa = x @ a
-    return k, xa + xa.T - btx.T @ k + q
+    res = xa + xa.T
+    res -= btx.T @ k  # (in place: at 8 states each temporary costs a tenth of a trsyl)
+    res += q
+    return k, res
 
 
 class _Check:
@@ -238,7 +244,8 @@ class _Check:
         start = d if d_norm > 0 else _lyapunov_schur(t, np.eye(t.shape[0]))
         # (Omega^-* is linear: ||Omega^-*(S / ||S||)|| = ||Omega^-*(S)|| / ||S||.)
         return max(d_norm / self.residual_norm if d_norm > 0 else 0.0,
-                   _fro(_lyapunov_schur(t, start, adjoint=True)) / _fro(start),
+                   _fro(_lyapunov_schur(t, start, adjoint=True))
+                   / (d_norm if d_norm > 0 else _fro(start)),
                    self.basis.pole_bound)
 
     def prove(self) -> _Check:
