@@ -11,7 +11,13 @@ DOCS_STAMP := $(VENV)/.docs
 
 .PHONY: install run test test-slow generate check-generated verify bench docs clean
 
+# The `acld` command: pip's console script replaced by a small C launcher that starts
+# Python with SIGINT/SIGTERM blocked until acld's handlers are in place, so that a signal
+# during the interpreter's own start-up gets one line and 130/143 (acld/_launcher.c). It
+# runs every time (a check, or a compile of well under a second): a `pip install` since
+# the last `make install` wrote pip's script again.
 install: $(STAMP)
+	@$(BIN)/python -m acld._launcher $(BIN)/acld
 
 # Reinstall when the packaging or the C sources change: the editable install compiles
 # the C kernels once, and a stale library would stay loaded otherwise.

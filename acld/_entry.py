@@ -7,6 +7,11 @@ traceback for Ctrl-C in the middle of an import. Nothing needs cleaning up that 
 (no file written, no worker started), so here either signal ends the process at once with
 the command line's own line and exit code: ``acld: interrupted`` (130),
 ``acld: terminated`` (143). This module imports nothing of acld's but the package itself.
+
+The interpreter's own start-up, before this module runs, is covered by the ``acld``
+command that ``make install`` puts in place (the launcher of :mod:`acld._launcher`, which
+starts Python with both signals blocked); ``python -m acld`` and pip's console script
+are not.
 """
 
 import os
@@ -33,6 +38,18 @@ def _early(signum, frame):  # one write, then _exit
 
 for _signal in (signal.SIGINT, signal.SIGTERM):
     signal.signal(_signal, _early)
+
+# The `acld` launcher (acld/_launcher.c, put in place by `make install`) starts the
+# interpreter with both signals blocked, so that one sent during CPython's own start-up
+# waits for the handlers above; it names the signals it blocked (not those the caller had
+# blocked). Unblocked here, in the main thread before any other thread or process
+# exists: a pending signal is handled now (its line and exit code), and every thread and
+# worker inherits the unblocked mask. The variable goes, so that no child unblocks
+# what its own parent blocked.
+_blocked = {int(s) for s in os.environ.pop("ACLD_LAUNCHER_BLOCKED", "").split(",")
+            if s.isdigit()} & {signal.SIGINT, signal.SIGTERM}
+if _blocked:
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, _blocked)
 
 
 def main() -> int:
