@@ -51,11 +51,12 @@ run: install
 
 # The default run skips the studies marked slow (large meshes, clusters, signals);
 # CI runs them too (`make test-slow`, called by .ci/run).
+# (ACLD_TEST_INSTALLED_LAUNCHER: the tests check the `acld` that `make install` put in place.)
 test: install
-	$(BIN)/python -m pytest -q -m "not slow"
+	ACLD_TEST_INSTALLED_LAUNCHER=1 $(BIN)/python -m pytest -q -m "not slow"
 
 test-slow: install
-	$(BIN)/python -m pytest -q -m slow
+	ACLD_TEST_INSTALLED_LAUNCHER=1 $(BIN)/python -m pytest -q -m slow
 
 generate: $(CODEGEN_STAMP)
 	$(BIN)/python -m codegen generate

@@ -255,3 +255,32 @@ time.sleep(5)
     done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
                           timeout=60, check=False)
     assert done.returncode == 143 and done.stderr == "acld: terminated\n", done.stderr
+
+
+_SIGNAL_AS_THE_HANDLERS_ARE_INSTALLED = """
+import os, signal, sys
+import acld._entry
+from acld.cli import signals
+
+enter, signum = signals.Signals.__enter__, int(sys.argv[1])
+
+def enter_then_signal(self):  # the signal lands just after the command's handlers
+    entered = enter(self)
+    os.kill(os.getpid(), signum)
+    return entered
+
+signals.Signals.__enter__ = enter_then_signal
+sys.argv[1:] = ["modes", "--paper", "structure1"]
+sys.exit(acld._entry.main())
+"""
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+def test_a_signal_before_the_command_handles_exceptions_is_one_line(sig):
+    # Between Signals' handlers going in and the command line's try block, a Terminated
+    # or KeyboardInterrupt raised there escaped as a traceback with exit 1 (seen once in
+    # about 1700 runs signalled in their first 100 ms). The shell's code and one line:
+    done = subprocess.run([sys.executable, "-c", _SIGNAL_AS_THE_HANDLERS_ARE_INSTALLED,
+                           str(int(sig))], capture_output=True, text=True, timeout=60)
+    word = "terminated" if sig == signal.SIGTERM else "interrupted"
+    assert (done.returncode, done.stderr, done.stdout) == (128 + sig, f"acld: {word}\n", "")

@@ -117,8 +117,9 @@ def main(argv: list[str] | None = None) -> int:
     """
     argv = sys.argv[1:] if argv is None else list(argv)
     # Before anything loads NumPy: one BLAS thread, inherited by every worker.
-    with blas_threads(argv), Signals() as signals:
+    with blas_threads(argv), Signals(until_started=True) as signals:
         try:
+            signals.start()  # first: a signal raises inside this block from here on
             try:
                 command = _command_named(argv)
                 args = build_parser([command] if command else ()).parse_args(argv)

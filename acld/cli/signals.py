@@ -29,7 +29,20 @@ class Signals:
     and until the command ends (never inside the handling of another exception, the way
     out the command may already be on, and never after the command ended). And a second
     SIGTERM ends the process at once, as a stuck cleanup would otherwise need SIGKILL.
+
+    Parameters
+    ----------
+    until_started : bool
+        Until :meth:`start` is called, a signal ends the process at once with its line and
+        exit code, as :mod:`acld._entry` does, instead of raising: the command line calls
+        :meth:`start` as the first statement of the block that handles the exceptions,
+        and one raised between the handlers' installation and that block would escape as
+        a traceback (seen once in about 1700 runs signalled in their first 100 ms).
+        Nothing needs cleaning up then: the command has not started.
     """
+
+    def __init__(self, until_started: bool = False):
+        self._until_started = until_started
 
     active = False  # read at fork: are new children workers of a running command?
     #: Set when a command stopped by a signal has ended (its line printed, or about to be):
@@ -38,6 +51,7 @@ class Signals:
     _SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
     def __enter__(self):
+        self.started = not self._until_started
         self.terminating = self.interrupted = False
         self._redeliver = False
         self._closed = self._redelivering = False
@@ -51,9 +65,17 @@ class Signals:
             Signals.active = True
         return self
 
+    def start(self) -> None:
+        """The command's handling block is entered: from now on a signal raises there."""
+        self.started = True
+
     def _handle(self, signum, frame):
         if self._closed:  # a redelivery made as the command ended: it has stopped anyway
             return
+        if not self.started:
+            os.write(2, b"acld: interrupted\n" if signum == signal.SIGINT else
+                     b"acld: terminated\n")
+            os._exit(128 + signum)
         if self._redelivering:
             self._redelivering = False
             if sys.exc_info()[1] is not None:
