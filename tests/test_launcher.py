@@ -72,14 +72,25 @@ def _has_run(pid: int) -> bool:
                                                        _BITS[signal.SIGTERM]))
 
 
-def _signalled(cmd: list[str], sig: signal.Signals, delay_s: float) -> tuple[int, str]:
-    """Start ``cmd``, wait until it has run, then ``delay_s``, send ``sig``: (code, stderr)."""
+def _catches_sigterm(pid: int) -> bool:
+    """Whether acld's entry has run: SIGTERM caught."""
+    try:
+        return bool(_masks(pid)["SigCgt"] & _BITS[signal.SIGTERM])
+    except (FileNotFoundError, ProcessLookupError):
+        return True
+
+
+def _signalled(cmd: list[str], sig: signal.Signals, delay_s: float, preexec_fn=None,
+               ready=_has_run) -> tuple[int, str]:
+    """Start ``cmd``, wait until ``ready(pid)`` (default: it has run), then ``delay_s``,
+    send ``sig``: (code, stderr)."""
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                            text=True, env=_ENV, start_new_session=True)
+                            text=True, env=_ENV, start_new_session=True,
+                            preexec_fn=preexec_fn)
     try:
         deadline = time.monotonic() + DEADLINE_S
-        while not _has_run(proc.pid):
-            assert time.monotonic() < deadline, "the launcher never ran"
+        while not ready(proc.pid):
+            assert time.monotonic() < deadline, "never ready to signal"
         if delay_s:
             time.sleep(delay_s)
         proc.send_signal(sig)
@@ -126,6 +137,23 @@ def test_the_launcher_runs_the_same_command(launcher):
         assert (ours.returncode, ours.stdout, ours.stderr) == \
             (reference.returncode, reference.stdout, reference.stderr), args
     assert ours.stdout.startswith("usage: acld ")
+
+
+def _ignore_sigterm():
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+
+
+@pytest.mark.parametrize("delay_s", [0.0, 0.2])
+def test_an_inherited_ignore_is_overridden_as_before(launcher, delay_s):
+    # acld catches both signals even where its caller ignored them (`trap '' TERM`, a
+    # background job's SIGINT), as pip's script and `python -m acld` do once acld's entry
+    # has run (the reference). With the launcher a SIGTERM during the start-up waits for
+    # the handler too (Linux keeps a blocked signal pending although it is ignored).
+    reference = _signalled([sys.executable, "-m", "acld", *COMMAND], signal.SIGTERM, 0.0,
+                           preexec_fn=_ignore_sigterm, ready=_catches_sigterm)
+    assert reference == OUTCOME[signal.SIGTERM]
+    assert _signalled([str(launcher), *COMMAND], signal.SIGTERM, delay_s,
+                      preexec_fn=_ignore_sigterm) == OUTCOME[signal.SIGTERM]
 
 
 def _block_sigterm():
