@@ -61,8 +61,20 @@ def main() -> int:
         The exit code.
     """
     from acld.cli.main import main as run
+    from acld.cli.signals import Signals, Terminated
 
-    code = run()
+    try:
+        code = run()
+    except (KeyboardInterrupt, Terminated) as exc:
+        # Raised past the command's own handling, on its way out, before its handlers
+        # gave way to the ones above again: the command has ended. Its line (unless it
+        # printed one) and the signal's code, as those handlers would.
+        signum = signal.SIGINT if isinstance(exc, KeyboardInterrupt) else signal.SIGTERM
+        if not Signals.stopped:
+            Signals.stopped = True
+            os.write(2, b"acld: interrupted\n" if signum == signal.SIGINT else
+                     b"acld: terminated\n")
+        code = 128 + signum
     # CPython (3.8 on) remembers a KeyboardInterrupt that ended a string exec (e.g. a
     # dataclass's generated methods, while a module imports), even one the command then
     # caught and reported, and under `python -m` ends the process by SIGINT (-2) instead

@@ -284,3 +284,49 @@ def test_a_signal_before_the_command_handles_exceptions_is_one_line(sig):
                            str(int(sig))], capture_output=True, text=True, timeout=60)
     word = "terminated" if sig == signal.SIGTERM else "interrupted"
     assert (done.returncode, done.stderr, done.stdout) == (128 + sig, f"acld: {word}\n", "")
+
+
+_SIGNAL_ON_THE_WAY_OUT = """
+import importlib, os, signal, sys
+import acld._entry
+from acld.cli import signals
+
+main = importlib.import_module("acld.cli.main")  # (acld.cli.main is also a function)
+signum = int(sys.argv[1])
+
+
+class SignalledOnTheWayOut(signals.Signals):
+    # The command line reads `terminating` after its handling block, on its way out:
+    # the signal lands exactly there, once.
+    sent = False
+
+    @property
+    def terminating(self):
+        if not self.sent and sys._getframe(1).f_code is main.main.__code__:
+            self.sent = True
+            os.kill(os.getpid(), signum)
+        return self.__dict__["terminating"]
+
+    @terminating.setter
+    def terminating(self, value):
+        self.__dict__["terminating"] = value
+
+
+main.Signals = SignalledOnTheWayOut
+sys.argv[1:] = ["modes", "--paper", "structure1"]
+sys.exit(acld._entry.main())
+"""
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+def test_a_signal_after_the_command_handled_its_exceptions_is_one_line(sig):
+    # Past the command line's handling block, before its handlers are restored, the
+    # signal's exception escaped as a traceback with exit 1. Now: the command's output,
+    # then one line and the shell's code.
+    done = subprocess.run([sys.executable, "-c", _SIGNAL_ON_THE_WAY_OUT, str(int(sig))],
+                          capture_output=True, text=True, timeout=60)
+    word = "terminated" if sig == signal.SIGTERM else "interrupted"
+    assert (done.returncode, done.stderr) == (128 + sig, f"acld: {word}\n")
+    reference = subprocess.run(ACLD + ["modes", "--paper", "structure1"], capture_output=True,
+                               text=True, timeout=60)
+    assert done.stdout == reference.stdout != ""

@@ -102,6 +102,16 @@ class _GuardedStdout:
         return getattr(self._stream, name)
 
 
+def _stopped(code: int) -> int:
+    """The line of a command stopped by a signal, and its exit code. Marked first
+    (``Signals.stopped``), so that neither acld._entry's handler nor its ``main`` prints a
+    second line for a signal that comes on the way out."""
+    Signals.stopped = True
+    print("acld: terminated" if code == EXIT_TERMINATED else "acld: interrupted",
+          file=sys.stderr)
+    return code
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``acld`` console script and ``python -m acld``.
 
@@ -143,21 +153,17 @@ def main(argv: list[str] | None = None) -> int:
             # After a signal, any way out is the signal's (e.g. a worker pool broken by
             # the same signal sent to the whole process group).
             if signals.terminating or isinstance(exc, Terminated):
-                print("acld: terminated", file=sys.stderr)
-                return EXIT_TERMINATED
+                return _stopped(EXIT_TERMINATED)
             if signals.interrupted or isinstance(exc, KeyboardInterrupt):
-                print("acld: interrupted", file=sys.stderr)
-                return EXIT_INTERRUPTED
+                return _stopped(EXIT_INTERRUPTED)
             if isinstance(exc, AcldError):
                 print(f"acld: error: {exc}", file=sys.stderr)
                 return EXIT_USAGE
             raise
         if signals.terminating:  # the command finished although asked to stop
-            print("acld: terminated", file=sys.stderr)
-            return EXIT_TERMINATED
+            return _stopped(EXIT_TERMINATED)
         if signals.interrupted:
-            print("acld: interrupted", file=sys.stderr)
-            return EXIT_INTERRUPTED
+            return _stopped(EXIT_INTERRUPTED)
         return code
 
 

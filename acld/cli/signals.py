@@ -122,6 +122,12 @@ class Signals:
         # out) is cancelled; one already made runs _handle here, before the handlers
         # are restored (the join's own bytecode handles it), and is ignored: otherwise
         # the entry module's handler would print the line a second time.
+        # Both signals are blocked until the handlers are restored: one arriving now is
+        # handled then, by the restored handler (acld._entry's: the line, the code),
+        # instead of raising here, past the command's handling.
+        mask = None
+        if self._previous is not None:
+            mask = signal.pthread_sigmask(signal.SIG_BLOCK, self._SIGNALS)
         with self._lock:
             self._closed = True
             timer = self._timer
@@ -130,13 +136,16 @@ class Signals:
             timer.join()
             for _ in range(2):  # (a backward jump: Python handles a pending signal here)
                 pass
-        if self.terminating or self.interrupted:
+        # (A signal's exception passing through has had no line: acld._entry prints it.)
+        passing = isinstance(exc[1], (Terminated, KeyboardInterrupt))
+        if (self.terminating or self.interrupted) and not passing:
             Signals.stopped = True
         if self._previous is not None:
             for s, handler in self._previous.items():
                 signal.signal(s, handler)
             sys.unraisablehook = self._previous_hook
             Signals.active = False
+            signal.pthread_sigmask(signal.SIG_SETMASK, mask)
         return False
 
     # -- at fork (registered once for the process) --
