@@ -41,14 +41,14 @@ class Signals:
         Nothing needs cleaning up then: the command has not started.
     """
 
-    def __init__(self, until_started: bool = False):
-        self._until_started = until_started
-
     active = False  # read at fork: are new children workers of a running command?
     #: Set when a command stopped by a signal has ended (its line printed, or about to be):
     #: a late signal then ends the process without a second line (``acld._entry``).
     stopped = False
     _SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self, until_started: bool = False):
+        self._until_started = until_started
 
     def __enter__(self):
         self.started = not self._until_started
