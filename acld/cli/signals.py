@@ -29,6 +29,16 @@ class Signals:
     and until the command ends (never inside the handling of another exception, the way
     out the command may already be on, and never after the command ended). And a second
     SIGTERM ends the process at once, as a stuck cleanup would otherwise need SIGKILL.
+
+    Parameters
+    ----------
+    until_started : bool
+        Until :meth:`start` is called, a signal ends the process at once with its line and
+        exit code, as :mod:`acld._entry` does, instead of raising: the command line calls
+        :meth:`start` as the first statement of the block that handles the exceptions,
+        and one raised between the handlers' installation and that block would escape as
+        a traceback (seen once in about 1700 runs signalled in their first 100 ms).
+        Nothing needs cleaning up then: the command has not started.
     """
 
     active = False  # read at fork: are new children workers of a running command?
@@ -37,7 +47,11 @@ class Signals:
     stopped = False
     _SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
+    def __init__(self, until_started: bool = False):
+        self._until_started = until_started
+
     def __enter__(self):
+        self.started = not self._until_started
         self.terminating = self.interrupted = False
         self._redeliver = False
         self._closed = self._redelivering = False
@@ -51,9 +65,17 @@ class Signals:
             Signals.active = True
         return self
 
+    def start(self) -> None:
+        """The command's handling block is entered: from now on a signal raises there."""
+        self.started = True
+
     def _handle(self, signum, frame):
         if self._closed:  # a redelivery made as the command ended: it has stopped anyway
             return
+        if not self.started:
+            os.write(2, b"acld: interrupted\n" if signum == signal.SIGINT else
+                     b"acld: terminated\n")
+            os._exit(128 + signum)
         if self._redelivering:
             self._redelivering = False
             if sys.exc_info()[1] is not None:
@@ -100,6 +122,12 @@ class Signals:
         # out) is cancelled; one already made runs _handle here, before the handlers
         # are restored (the join's own bytecode handles it), and is ignored: otherwise
         # the entry module's handler would print the line a second time.
+        # Both signals are blocked until the handlers are restored: one arriving now is
+        # handled then, by the restored handler (acld._entry's: the line, the code),
+        # instead of raising here, past the command's handling.
+        mask = None
+        if self._previous is not None:
+            mask = signal.pthread_sigmask(signal.SIG_BLOCK, self._SIGNALS)
         with self._lock:
             self._closed = True
             timer = self._timer
@@ -108,13 +136,16 @@ class Signals:
             timer.join()
             for _ in range(2):  # (a backward jump: Python handles a pending signal here)
                 pass
-        if self.terminating or self.interrupted:
+        # (A signal's exception passing through has had no line: acld._entry prints it.)
+        passing = isinstance(exc[1], (Terminated, KeyboardInterrupt))
+        if (self.terminating or self.interrupted) and not passing:
             Signals.stopped = True
         if self._previous is not None:
             for s, handler in self._previous.items():
                 signal.signal(s, handler)
             sys.unraisablehook = self._previous_hook
             Signals.active = False
+            signal.pthread_sigmask(signal.SIG_SETMASK, mask)
         return False
 
     # -- at fork (registered once for the process) --
