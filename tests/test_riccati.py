@@ -419,3 +419,36 @@ def test_slicot_leaves_the_callers_matrices_alone(order):
     assert all(np.array_equal(m, k) for m, k in zip(given, kept))
     res = a.T @ x + x @ a - x @ b @ np.linalg.solve(r, b.T) @ x + q
     assert np.abs(res).max() <= 1e-12 * np.abs(x).max() * np.abs(a).max()
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_tiny_weights_are_verified_not_underflowed(solver):
+    # Q = 1e-200 I: every entry of X, Res(X) and the correction squares below the
+    # smallest float, so an unscaled sum of squares reads every norm as 0 and "proved"
+    # X = 0 with forward error 0. Reference: with A = -I, B = R = I the CARE is
+    # -2 X - X^2 + Q = 0, X = (sqrt(1 + q) - 1) I = q/2 I to within q^2 (below 1e-400).
+    a, b, q, r = -np.eye(2), np.eye(2), 1e-200 * np.eye(2), np.eye(2)
+    exact = 0.5e-200 * np.eye(2)
+    solution = riccati.care(a, b, q, r, solver)
+    assert np.abs(solution.x - exact).max() <= 1e-8 * 0.5e-200
+    # A wrong candidate is refined or refused, never certified as it is.
+    try:
+        checked = riccati.verify_care(a, b, q, r, np.zeros((2, 2)))
+    except NumericalError:
+        return
+    assert np.abs(checked.x - exact).max() <= 1e-8 * 0.5e-200
+
+
+def test_a_correction_whose_residual_underflows_is_no_division_by_zero():
+    # A pole at -5e-11 makes ||Omega^-1|| ~ 1e10: with Q ~ 1e-170 the residual's
+    # squares underflow while the correction's do not (the correction over the
+    # residual was a ZeroDivisionError). Reference: the closed-form X of this diagonal
+    # CARE, X_ii = q / (2 |a_ii|) to first order (X G X ~ 1e-340, below the floats).
+    a, b = np.diag([-5e-11, -1.0]), np.array([[0.0], [1.0]])
+    q, r = 1e-170 * np.eye(2), np.eye(1)
+    exact = np.diag([1e-170 / 1e-10, 0.5e-170])
+    try:
+        checked = riccati.verify_care(a, b, q, r, 1.1 * exact)
+    except NumericalError:
+        return
+    assert np.abs(checked.x - exact).max() <= 1e-8 * np.abs(exact).max()

@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 import scipy.linalg as sla
-from scipy.linalg.blas import ddot
+from scipy.linalg.blas import ddot, dnrm2
 from scipy.linalg.lapack import dgees, dgeqrf, dorgqr, dtrsyl
 
 from acld.control.care_solvers import is_diagonal
@@ -21,7 +21,12 @@ BACKWARD_TOLERANCE = 1e-10
 
 def _fro(m: np.ndarray) -> float:
     flat = m.ravel(order="K")  # (no copy for either memory order)
-    return math.sqrt(ddot(flat, flat)) if flat.size else 0.0
+    if not flat.size:
+        return 0.0
+    squares = ddot(flat, flat)
+    # (Entries below 1e-154 square to nothing: a sum that small may have lost them all,
+    # and a zero norm proves anything. BLAS's scaled nrm2 then; NaN and inf pass.)
+    return math.sqrt(squares) if not squares < 1e-290 else float(dnrm2(flat))
 
 
 def _no_select(*_):  # dgees needs a selection callback even when it does not sort
