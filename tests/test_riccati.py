@@ -452,3 +452,27 @@ def test_a_correction_whose_residual_underflows_is_no_division_by_zero():
     except NumericalError:
         return
     assert np.abs(checked.x - exact).max() <= 1e-8 * np.abs(exact).max()
+
+
+@pytest.mark.skipif(not riccati.slycot_available(), reason="slycot not installed")
+def test_a_zero_weight_on_a_stable_plant_gives_the_zero_solution():
+    # Q = 0 on a stable, non-normal 30-state plant with a pole at -1e-9: SLICOT returns
+    # X = 0, its Hamiltonian basis is too far off to prove it (the slow pole), and the
+    # guided refinement divided by ||X|| = 0 (a ZeroDivisionError out of acld.lqr).
+    # Reference: X = 0 solves A^T X + X A - X G X + 0 = 0 and leaves A - B K = A stable,
+    # so it is the stabilising solution (closed form).
+    rng = np.random.default_rng(0)
+    n = 30
+    t = np.triu(rng.standard_normal((n, n)), 1) + np.diag(-rng.uniform(0.5, 2, n))
+    t[0, 0] = -1e-9
+    u, _ = np.linalg.qr(rng.standard_normal((n, n)))
+    a, b = u @ t @ u.T, rng.standard_normal((n, 2))
+    result = lqr(a, b, np.zeros((n, n)), np.eye(2))
+    assert np.abs(result[1]).max() <= 1e-8 * np.abs(a).max()
+    assert result.riccati.forward_error <= TOL
+    # The guided steps themselves: none from X = 0 (the proof starts in the own basis).
+    x, hint = riccati.solve_care_slycot(a, b, np.zeros((n, n)), np.eye(2), schur=True)
+    basis = riccati_check._Basis.hamiltonian(a, np.zeros((n, n)), hint)
+    norms = riccati._Norms(a, b, np.zeros((n, n)), np.eye(2))
+    assert riccati._guided(a, b, np.zeros((n, n)), np.eye(2), norms, np.zeros((n, n)),
+                           basis, TOL) is None

@@ -245,11 +245,13 @@ def _guided(a, b, q, r, norms, x, basis: _Basis, tolerance: float):
     each a Lyapunov solve without a new Schur form; ``None`` where they do not converge.
     Only a starting point: the proof is made in the closed loop's own basis."""
     z, t = basis.z, basis.t
+    x_norm = _fro(x)
+    if not x_norm > 0:  # (X = 0, e.g. Q = 0: no relative step to guide; the own basis)
+        return None
     # Where the proof can succeed: a correction within the tolerance and within
     # Newton-Kantorovich's h <= 1/2 (with the lower bound of ||Omega^-1||), with margin.
-    x_norm = _fro(x)
-    enough = 0.1 * min(tolerance, 0.25 / (basis.pole_bound * norms.g_two * x_norm)
-                       if norms.g_two > 0 and x_norm > 0 else tolerance)
+    growth = basis.pole_bound * norms.g_two * x_norm  # (0 where G = 0, or underflowed)
+    enough = 0.1 * (min(tolerance, 0.25 / growth) if growth > 0 else tolerance)
     previous, steps = math.inf, 0
     while steps < GUIDED_STEPS:
         # (The residual in the original coordinates: in Z's, A~ = Z^T A Z is a
