@@ -471,7 +471,7 @@ def test_a_zero_weight_on_a_stable_plant_gives_the_zero_solution():
     assert np.abs(result[1]).max() <= 1e-8 * np.abs(a).max()
     assert result.riccati.forward_error <= TOL
     # The guided steps themselves: none from X = 0 (the proof starts in the own basis).
-    x, hint = riccati.solve_care_slycot(a, b, np.zeros((n, n)), np.eye(2), schur=True)
+    _, hint = riccati.solve_care_slycot(a, b, np.zeros((n, n)), np.eye(2), schur=True)
     basis = riccati_check._Basis.hamiltonian(a, np.zeros((n, n)), hint)
     norms = riccati._Norms(a, b, np.zeros((n, n)), np.eye(2))
     assert riccati._guided(a, b, np.zeros((n, n)), np.eye(2), norms, np.zeros((n, n)),
