@@ -93,13 +93,10 @@ def _signalled(cmd: list[str], sig: signal.Signals, delay_s: float, preexec_fn=N
             assert time.monotonic() < deadline, "never ready to signal"
         if delay_s:
             time.sleep(delay_s)
-        proc.send_signal(sig)
-        _, err = proc.communicate(timeout=DEADLINE_S)
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
-    return proc.returncode, err
+    except BaseException:
+        _kill(proc)
+        raise
+    return _stop(proc, sig)
 
 
 def _wrong(cmd: list[str], delays_s) -> list[tuple]:
@@ -177,14 +174,19 @@ def _children(pid: int) -> list[int]:
     return [int(c) for c in path.read_text().split()] if path.exists() else []
 
 
+def _kill(proc: subprocess.Popen) -> None:
+    if proc.poll() is None:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+
+
 def _stop(proc: subprocess.Popen, sig: signal.Signals) -> tuple[int, str]:
+    """Send ``sig``, wait for the end: (code, stderr); killed if it does not end."""
     try:
         proc.send_signal(sig)
         _, err = proc.communicate(timeout=DEADLINE_S)
     finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
+        _kill(proc)
     return proc.returncode, err
 
 
