@@ -187,6 +187,11 @@ def test_the_finiteness_check_agrees_with_numpys(m):
     assert _finite(m) == bool(np.isfinite(m).all())
 
 
+def test_an_empty_system_is_refused_by_name():
+    with pytest.raises(acld.ModelError, match=r"A: needs at least one state"):
+        lqr(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((0, 0)), [[1.0]])
+
+
 def test_unknown_method():
     with pytest.raises(acld.ModelError, match="method: unknown 'newton'"):
         lqr(-np.eye(2), np.ones((2, 1)), np.eye(2), [[1.0]], method="newton")

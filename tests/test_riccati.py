@@ -476,3 +476,15 @@ def test_a_zero_weight_on_a_stable_plant_gives_the_zero_solution():
     norms = riccati._Norms(a, b, np.zeros((n, n)), np.eye(2))
     assert riccati._guided(a, b, np.zeros((n, n)), np.eye(2), norms, np.zeros((n, n)),
                            basis, TOL) is None
+
+
+def test_a_closed_loop_eigenvalue_contradicting_the_proof_is_refused(monkeypatch):
+    # A planted inconsistency: the eigenvalues returned with the solution say unstable
+    # although the proof says stable (they are computed separately after a chord step).
+    # The solution is refused, not returned with them.
+    a, b, q, r = -np.eye(3) + np.diag([1.0, 1.0], 1), np.ones((3, 1)), np.eye(3), np.eye(1)
+    honest = riccati_check._Check.poles
+    monkeypatch.setattr(riccati_check._Check, "poles",
+                        lambda self: honest(self) + 2 * np.abs(honest(self)).max())
+    with pytest.raises(NumericalError, match="despite the proof"):
+        riccati.care(a, b, q, r, "scipy")

@@ -209,6 +209,8 @@ def lqr(a, b, q, r, method: str | None = "auto") -> LqrResult:
         method = default_method() if method is None else one_of("method", method, METHODS)
     a = np.asarray(a, dtype=float)
     n = a.shape[0] if a.ndim == 2 else 1
+    if n == 0 or a.size == 0:
+        raise ModelError(f"A: needs at least one state, got shape {a.shape}")
     a = _matrix("A", a, (n, n))
     b = np.asarray(b, dtype=float)
     b = b.reshape(n, -1) if b.ndim < 2 else b

@@ -224,7 +224,11 @@ def _verify(a, b, q, r, x, solver, tolerance, hint=None) -> RiccatiSolution:
             raise no_stabilising(a, b, f"{solver}: closed loop not stable, max Re(E) = "
                                        f"{check.poles().real.max():.4g}")
         if check.accepted(tolerance):
-            return RiccatiSolution(check.x, check.gain, check.poles(), check.backward_error,
+            poles = check.poles()
+            if not poles.real.max() < 0:  # (proven stable: its eigenvalues must agree)
+                raise no_stabilising(a, b, f"{solver}: closed-loop eigenvalue with Re = "
+                                           f"{poles.real.max():.4g} despite the proof")
+            return RiccatiSolution(check.x, check.gain, poles, check.backward_error,
                                    check.forward_error, check.condition, step, solver)
         if step == first + MAX_NEWTON_STEPS:
             break
