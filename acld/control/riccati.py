@@ -21,7 +21,9 @@ Verification (:func:`verify_care`), the same for every solver
     - the forward error, estimated by one Newton (Kleinman) step: the correction ``D``
       solving ``A_cl^T D + D A_cl = -Res(X)`` is, to first order, the error of ``X``
       (Newton converges quadratically), so ``||D||_F / ||X||_F`` is the relative error
-      of ``X`` (within the rounding of ``Res``, which this estimate includes). Where it
+      of ``X``, up to the rounding of the computed ``Res``, which no figure bounds: at
+      the rounding floor the estimate can be a few times low (a review found 1.2e-14 for
+      a true 4.2e-14, 30 badly scaled states), far inside the tolerance. Where it
       exceeds the tolerance, ``X + D`` is tried and verified again (refinement), as long
       as each step gains at least a factor 2.
     - the condition estimate ``kappa = ||Omega^-1|| (||Q||_F + 2 ||A||_F ||X||_F +
