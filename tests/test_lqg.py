@@ -197,6 +197,34 @@ def test_controller_file_round_trip_and_validation(s1, tmp_path):
         ["ctrl.npz", "model.npz", "nan.npz", "shape.npz"]  # nothing half-written
 
 
+def test_both_riccati_solutions_report_their_figures(s1, tmp_path, capsys):
+    # The regulator's and the estimator's Riccati solutions, each with its solver and
+    # verification figures. Reference: SciPy's CARE solved here for the regulator (the
+    # controller's gain in volts per state unit; 1e-6 covers SciPy's own unverified
+    # answer on this 8-state model, the reported bound is far inside).
+    ctrl = design_lqg(s1, np.ones(8), 0.01, sensor="tip_displacement", sensor_noise=1e-3,
+                      rolloff=None)
+    assert set(ctrl.riccati) == {"regulator", "estimator"}
+    for figures in ctrl.riccati.values():
+        assert figures["solver"] in ("slycot", "scipy")
+        assert 0 <= figures["forward_error"] <= 1e-8 and figures["condition"] >= 1
+    b = s1.control_input_matrix()
+    x = sla.solve_continuous_are(s1.a, b, np.eye(8), 0.01 * np.eye(1))
+    k = np.linalg.solve(0.01 * np.eye(1), b.T @ x) * s1.voltage_scale
+    assert np.linalg.norm(ctrl.regulator_gain - k) <= 1e-6 * np.linalg.norm(k)
+    # Saved and read back: the gains are kept, not how they were solved.
+    assert load_controller(save_controller(ctrl, tmp_path / "c.npz")).riccati == {}
+    command = ["control", "--paper", "structure1", "--law", "lqg", "--sensor",
+               "displacement@0.2", "--out", str(tmp_path / "l.npz")]
+    assert main(command) == 0
+    text = capsys.readouterr().out
+    assert "Riccati solutions verified: regulator " in text and "; estimator " in text
+    assert main(command + ["--json"]) == 0
+    solved = json.loads(capsys.readouterr().out)["riccati"]
+    assert set(solved) == {"regulator", "estimator"}
+    assert all(f["forward_error"] <= 1e-8 for f in solved.values())
+
+
 def test_design_lqg_rejects_bad_arguments(s1):
     with pytest.raises(acld.ModelError, match="sensor: 'strain' is not an output"):
         design_lqg(s1, np.ones(8), 0.01, sensor="strain", rolloff=None)

@@ -50,6 +50,8 @@ def result_dict(name, output, law_name, model, n_modes, ctrl, verification, opti
         "q": np.diag(ctrl.q)[:2 * n_modes].tolist() if lqg else None,
         "r": np.diag(ctrl.r).tolist() if lqg else None,
         "method": options["method"] if lqg else None,
+        # (The regulator's and the estimator's Riccati solutions: solver and figures.)
+        "riccati": getattr(ctrl, "riccati", None) or None,
         "rolloff_rad_s": ctrl.rolloff_rad_s if lqg else None,
         "regulated_modes": n_modes, "residual_modes": model.n_modes - n_modes,
         "n_controller_states": ctrl.a.shape[0],
@@ -142,6 +144,13 @@ def print_text(name, result, verification, ctrl, model, n_modes) -> None:
         print(f"figures: {', '.join(result['figures'])}")
 
 
+def _riccati_line(figures: dict) -> str:
+    """``slycot (relative error 1e-14, condition 9e+03, 0 Newton steps)``."""
+    steps = figures["newton_steps"]
+    return (f"{figures['solver']} (relative error {figures['forward_error']:.1e}, condition "
+            f"{figures['condition']:.2g}, {steps} Newton step{'s' if steps != 1 else ''})")
+
+
 def _print_design(result, ctrl) -> None:
     """The law's own settings: LQG's weights and noises, H-infinity's certificate."""
     import numpy as np
@@ -154,6 +163,13 @@ def _print_design(result, ctrl) -> None:
               f"{ctrl.process_noise:g} N/sqrt(Hz), "
               f"roll-off " + ("none" if ctrl.rolloff_rad_s is None
                               else f"{ctrl.rolloff_rad_s:.4g} rad/s"))
+        solved = result["riccati"] or {}
+        if solved:
+            print("  Riccati solutions verified: " + "; ".join(
+                f"{role} {_riccati_line(f)}" for role, f in solved.items()))
+        for role, f in solved.items():
+            if f["fallback"]:  # (SLICOT's refusal, with its figures)
+                print(f"    {role}: {f['fallback']}")
     details = result["details"] or {}
     if "gamma" in details:
         w = details["weight"]

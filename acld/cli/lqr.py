@@ -171,11 +171,7 @@ def _result(args, name, model, design, q, r, method, tip_load, open_resp, closed
         "tip_load_n": tip_load, "duration_s": args.duration,
         "output": str(args.output) if args.output else None,
         "figures": figures,
-        "riccati": {"solver": design.riccati.solver, "fallback": design.riccati.fallback,
-                    "backward_error": design.riccati.backward_error,
-                    "forward_error": design.riccati.forward_error,
-                    "condition": design.riccati.condition,
-                    "newton_steps": design.riccati.newton_steps},
+        "riccati": design.riccati.as_dict(),
         **full_loop,
     }
 

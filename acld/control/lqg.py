@@ -147,6 +147,11 @@ def kalman_gain(a, c, g, process_noise: float, sensor_noise: float,
         If the dual Riccati equation has no stabilising solution, or its solution cannot
         be verified (an extreme noise ratio).
     """
+    return _estimator(a, c, g, process_noise, sensor_noise, method)[:3]
+
+
+def _estimator(a, c, g, process_noise: float, sensor_noise: float, method):
+    """:func:`kalman_gain`'s ``(L, P, E)`` and its Riccati solution."""
     low, high = NOISE_RANGE
     w = number("process_noise", process_noise, positive=True, minimum=low, maximum=high)
     v = number("sensor_noise", sensor_noise, positive=True, minimum=low, maximum=high)
@@ -158,16 +163,21 @@ def kalman_gain(a, c, g, process_noise: float, sensor_noise: float,
     # Dual of the LQR: (A^T, C^T) with the output in units of its noise, which keeps the
     # equation well scaled (the output C in m per scaled state is about 1e-3). NOISE_RANGE
     # keeps w**2 and 1 / v finite.
+    gain, p, solution = _dual(a, c, g, w, v, method)
+    return gain, p, np.linalg.eigvals(a - gain @ c), solution
+
+
+def _dual(a, c, g, w: float, v: float, method):
+    """``(L, P, RiccatiSolution)``: the dual LQR of the filter."""
     try:
-        k_dual, p, _ = lqr(a.T, c.T / v, (g @ g.T) * w**2, np.eye(c.shape[0]), method=method)
-        gain = k_dual.T / v
+        solved = lqr(a.T, c.T / v, (g @ g.T) * w**2, np.eye(c.shape[0]), method=method)
+        return solved[0].T / v, solved[1], solved.riccati
     except NumericalError:
         # A tiny process noise (1e-20 N/sqrt(Hz)) makes P nearly 0, which no relative check
         # can verify. The same equation for P / w^2 (C scaled by w / v, G G^T unscaled) has
         # an O(1) solution; on structure 1 both forms agree to 2e-11 where both solve.
-        k_dual, p, _ = lqr(a.T, c.T * (w / v), g @ g.T, np.eye(c.shape[0]), method=method)
-        gain, p = k_dual.T * (w / v), p * w**2
-    return gain, p, np.linalg.eigvals(a - gain @ c)
+        solved = lqr(a.T, c.T * (w / v), g @ g.T, np.eye(c.shape[0]), method=method)
+        return solved[0].T * (w / v), solved[1] * w**2, solved.riccati
 
 
 @dataclass(frozen=True)
@@ -213,6 +223,10 @@ class LQGController:
         ``[xf; x_hat; xf_hat]`` with ``filter_states`` in ``xf`` and in ``xf_hat``.
     metadata : dict
         The reduced model's metadata (configuration, reduction figures).
+    riccati : dict
+        ``{"regulator": ..., "estimator": ...}``: each Riccati solution's solver and
+        verification figures (``RiccatiSolution.as_dict``); empty for a controller read
+        from a file.
     """
 
     a: np.ndarray
@@ -239,6 +253,8 @@ class LQGController:
     regulated_modes: int | None = None
     filter_states: int = 0
     metadata: dict = field(default_factory=dict, compare=False)
+    # (Not in the controller file, which keeps the gains, not how they were solved.)
+    riccati: dict = field(default_factory=dict, compare=False)
 
     #: Name of the control law (``acld.control.laws``).
     law = "lqg"
@@ -405,7 +421,8 @@ def design_lqg(reduced: ReducedModel, q, r, sensor="tip_displacement",
     rows = [reduced.output_row(s) for s in sensors]  # by name: a model may carry others
     noise = sensor_noises(reduced, sensors, sensor_noise)
     q_matrix, r_matrix, n_reg = _weights(reduced, q, r, regulated_modes)
-    k, _, e_reg = design_lqr(reduced, q_matrix, r_matrix, method=method)
+    regulator = design_lqr(reduced, q_matrix, r_matrix, method=method)
+    k, e_reg = regulator[0], regulator[2]
     corner = None if rolloff is None else number("rolloff", rolloff, positive=True) * float(
         np.abs(reduced.eigenvalues[n_reg - 1]))
     plant, filt = _estimator_plant(reduced, rows, corner)
@@ -413,7 +430,8 @@ def design_lqg(reduced: ReducedModel, q, r, sensor="tip_displacement",
     k = np.hstack([k, np.zeros((reduced.n_voltages, nf))])
     a, b, c, d, g = plant
     # Each output in units of its own noise: one scalar noise for the scaled outputs.
-    gain, _, e_est = kalman_gain(a, c / noise[:, None], g, process_noise, 1.0, method=method)
+    gain, _, e_est, estimator = _estimator(a, c / noise[:, None], g, process_noise, 1.0,
+                                           method)
     gain = gain / noise[None, :]
     ac, bc, cc = _controller_matrices(plant, k, gain, filt)
     b_v = reduced.b[:, reduced.voltage_columns]
@@ -437,7 +455,8 @@ def design_lqg(reduced: ReducedModel, q, r, sensor="tip_displacement",
         state_scale=scale, voltage_scale=float(reduced.voltage_scale),
         normalisation=reduced.normalisation, rolloff_rad_s=corner,
         regulated_modes=None if n_reg == reduced.n_modes else n_reg, filter_states=nf,
-        metadata=dict(reduced.metadata))
+        metadata=dict(reduced.metadata),
+        riccati={"regulator": regulator.riccati.as_dict(), "estimator": estimator.as_dict()})
 
 
 def _estimator_plant(reduced, rows, corner):

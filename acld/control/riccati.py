@@ -125,6 +125,15 @@ class RiccatiSolution:
     solver: str
     fallback: str = ""
 
+    def as_dict(self) -> dict:
+        """The verification figures as plain numbers (what ``acld lqr`` and ``acld control
+        --law lqg`` report): ``solver``, ``fallback``, ``backward_error``,
+        ``forward_error``, ``condition``, ``newton_steps``."""
+        return {"solver": self.solver, "fallback": self.fallback,
+                "backward_error": float(self.backward_error),
+                "forward_error": float(self.forward_error),
+                "condition": float(self.condition), "newton_steps": int(self.newton_steps)}
+
 
 def verify_care(a, b, q, r, x, solver: str = "scipy",
                 tolerance: float = FORWARD_TOLERANCE, hint=None) -> RiccatiSolution:
